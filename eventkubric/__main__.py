@@ -1,0 +1,3 @@
+from eventkubric.cli import entry
+
+entry()

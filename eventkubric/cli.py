@@ -1,0 +1,79 @@
+"""Command-line entry points: `eventkubric <command>` and `eventkubric-gen`.
+
+Each command lives in the module that owns it, which exposes `configure(parser)` and `run(args) -> int`.
+Only the chosen command's module is imported, so e.g. `validate` never loads Blender.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from eventkubric.errors import EventKubricError
+
+COMMANDS: dict[str, tuple[str, str]] = {
+    "gen": ("eventkubric.pipeline", "generate a dataset (same as eventkubric-gen)"),
+    "render": ("eventkubric.render.command", "one scene through scene/simulate/render only"),
+    "validate": ("eventkubric.dataset.validate", "check every sample of a dataset against the contract"),
+    "preview": ("eventkubric.dataset.preview", "video/GIF of events with tracks overlaid"),
+    "stats": ("eventkubric.dataset.stats", "dataset statistics, printed and plotted"),
+    "export-etap": ("eventkubric.dataset.etap_export", "write the layout the public ETAP code reads"),
+    "bench": ("eventkubric.bench", "stage benchmarks"),
+    "train": ("eventkubric.tracker.train_command", "train the ETAP-style tracker"),
+    "evaluate": ("eventkubric.tracker.evaluate_command", "evaluate a tracker checkpoint"),
+    "install-weights": ("eventkubric.upsample.weights", "fetch and verify the RIFE weights"),
+}
+
+
+def _run_command(module_name: str, prog: str, argv: list[str]) -> int:
+    module = importlib.import_module(module_name)
+    parser = argparse.ArgumentParser(prog=prog, description=(module.__doc__ or "").strip().splitlines()[0])
+    module.configure(parser)
+    args = parser.parse_args(argv)
+    return int(module.run(args) or 0)
+
+
+def _guarded(call) -> int:
+    """Turn the project's own errors into one line on stderr and exit status 2."""
+    try:
+        return call()
+    except EventKubricError as exc:
+        print(f"eventkubric: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("eventkubric: interrupted", file=sys.stderr)
+        return 130
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help"):
+        print("usage: eventkubric COMMAND [options]\n\ncommands:")
+        for name, (_, summary) in COMMANDS.items():
+            print(f"  {name:<16} {summary}")
+        return 0 if argv else 2
+    if argv[0] == "--version":
+        from eventkubric import __version__
+        print(__version__)
+        return 0
+    name = argv[0]
+    if name not in COMMANDS:
+        print(f"eventkubric: error: unknown command '{name}'; run 'eventkubric --help' for the list",
+              file=sys.stderr)
+        return 2
+    module_name, _ = COMMANDS[name]
+    return _guarded(lambda: _run_command(module_name, f"eventkubric {name}", argv[1:]))
+
+
+def gen_main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    return _guarded(lambda: _run_command("eventkubric.pipeline", "eventkubric-gen", argv))
+
+
+def entry() -> None:
+    sys.exit(main())
+
+
+def gen_entry() -> None:
+    sys.exit(gen_main())

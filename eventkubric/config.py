@@ -1,0 +1,449 @@
+"""Typed pipeline configuration: dataclasses filled from TOML presets, a user file and `--set` overrides.
+
+Every key is checked on load (unknown key, wrong type, impossible value) and rejected with one line naming
+the dotted key and the fix, so a typo never silently falls back to a default.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import tomllib
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from eventkubric.errors import ConfigError
+
+PRESET_DIR = Path(__file__).resolve().parent.parent / "pipelines"
+
+Range = tuple[float, float]
+IntRange = tuple[int, int]
+Vec3 = tuple[float, float, float]
+
+
+def _fail(key: str, message: str) -> typing.NoReturn:
+    raise ConfigError(f"config key '{key}': {message}")
+
+
+def _check_range(key: str, value: tuple, low: float | None = None, high: float | None = None) -> None:
+    if value[0] > value[1]:
+        _fail(key, f"min {value[0]} > max {value[1]}; write [min, max] with min <= max")
+    if low is not None and value[0] < low:
+        _fail(key, f"values must be >= {low}, got {value[0]}")
+    if high is not None and value[1] > high:
+        _fail(key, f"values must be <= {high}, got {value[1]}")
+
+
+def _check_positive(key: str, value: float) -> None:
+    if not value > 0:
+        _fail(key, f"must be > 0, got {value}")
+
+
+def _check_box(key: str, low: Vec3, high: Vec3) -> None:
+    for axis, (a, b) in enumerate(zip(low, high)):
+        if a > b:
+            _fail(key, f"min corner exceeds max corner on axis {'xyz'[axis]} ({a} > {b})")
+
+
+@dataclass
+class RenderConfig:
+    """Stage 3: image geometry, timing and Cycles quality."""
+
+    width: int = 512
+    height: int = 512
+    num_frames: int = 96
+    fps: float = 48.0
+    samples: int = 64
+    denoise: bool = True
+    device: str = "auto"  # auto | cpu | gpu
+    threads: int = 0  # 0: all cores given to this worker
+    previews: bool = True
+
+    def check(self, key: str) -> None:
+        for name in ("width", "height", "num_frames", "fps", "samples"):
+            _check_positive(f"{key}.{name}", getattr(self, name))
+        if self.num_frames < 2:
+            _fail(f"{key}.num_frames", f"need at least 2 frames, got {self.num_frames}")
+        if self.device not in ("auto", "cpu", "gpu"):
+            _fail(f"{key}.device", f"must be 'auto', 'cpu' or 'gpu', got '{self.device}'")
+        if self.threads < 0:
+            _fail(f"{key}.threads", "must be >= 0 (0 uses every core)")
+
+
+@dataclass
+class CameraConfig:
+    """Camera intrinsics and motion (Kubric MOVi-F values)."""
+
+    focal_mm: float = 35.0
+    sensor_width_mm: float = 32.0
+    shell_radius: Range = (8.0, 12.0)
+    min_height: float = 0.1
+    linear_probability: float = 0.6
+    max_linear_move: float = 4.0
+    pan_start_radius: float = 4.0
+    pan_through_radius: float = 1.0
+    pan_extend: Range = (0.0, 0.5)
+
+    def check(self, key: str) -> None:
+        _check_positive(f"{key}.focal_mm", self.focal_mm)
+        _check_positive(f"{key}.sensor_width_mm", self.sensor_width_mm)
+        _check_range(f"{key}.shell_radius", self.shell_radius, low=0.0)
+        _check_positive(f"{key}.shell_radius", self.shell_radius[0])
+        _check_range(f"{key}.pan_extend", self.pan_extend, low=0.0)
+        if not 0.0 <= self.linear_probability <= 1.0:
+            _fail(f"{key}.linear_probability", f"must be in [0, 1], got {self.linear_probability}")
+        if self.max_linear_move < 0:
+            _fail(f"{key}.max_linear_move", "must be >= 0")
+
+
+@dataclass
+class SceneConfig:
+    """Stage 1: what is in the scene and where it starts."""
+
+    static_objects: IntRange = (10, 20)
+    dynamic_objects: IntRange = (1, 3)
+    object_scale: Range = (0.75, 3.0)
+    static_spawn_min: Vec3 = (-7.0, -7.0, 0.0)
+    static_spawn_max: Vec3 = (7.0, 7.0, 10.0)
+    dynamic_spawn_min: Vec3 = (-5.0, -5.0, 1.0)
+    dynamic_spawn_max: Vec3 = (5.0, 5.0, 5.0)
+    dynamic_velocity_min: Vec3 = (-4.0, -4.0, 0.0)
+    dynamic_velocity_max: Vec3 = (4.0, 4.0, 0.0)
+    asset_sources: list[str] = field(default_factory=lambda: ["primitives", "pybullet"])
+    user_asset_dirs: list[str] = field(default_factory=list)
+    environment: str = "procedural"  # procedural | hdri
+    hdri_dirs: list[str] = field(default_factory=list)
+    spawn_tries: int = 100
+    camera: CameraConfig = field(default_factory=CameraConfig)
+
+    def check(self, key: str) -> None:
+        _check_range(f"{key}.static_objects", self.static_objects, low=0)
+        _check_range(f"{key}.dynamic_objects", self.dynamic_objects, low=0)
+        if self.static_objects[1] + self.dynamic_objects[1] == 0:
+            _fail(f"{key}.static_objects", "zero objects in every scene; allow at least one object")
+        _check_range(f"{key}.object_scale", self.object_scale)
+        _check_positive(f"{key}.object_scale", self.object_scale[0])
+        _check_box(f"{key}.static_spawn_min", self.static_spawn_min, self.static_spawn_max)
+        _check_box(f"{key}.dynamic_spawn_min", self.dynamic_spawn_min, self.dynamic_spawn_max)
+        _check_box(f"{key}.dynamic_velocity_min", self.dynamic_velocity_min, self.dynamic_velocity_max)
+        known = {"primitives", "pybullet", "user"}
+        for source in self.asset_sources:
+            if source not in known:
+                _fail(f"{key}.asset_sources", f"unknown source '{source}'; use {sorted(known)}")
+        if not self.asset_sources:
+            _fail(f"{key}.asset_sources", "empty; list at least one of primitives, pybullet, user")
+        if "user" in self.asset_sources and not self.user_asset_dirs:
+            _fail(f"{key}.user_asset_dirs", "source 'user' needs at least one folder of OBJ/GLB/PLY meshes")
+        if self.environment not in ("procedural", "hdri"):
+            _fail(f"{key}.environment", f"must be 'procedural' or 'hdri', got '{self.environment}'")
+        if self.environment == "hdri" and not self.hdri_dirs:
+            _fail(f"{key}.hdri_dirs", "environment 'hdri' needs at least one folder of .hdr/.exr files")
+        _check_positive(f"{key}.spawn_tries", self.spawn_tries)
+        self.camera.check(f"{key}.camera")
+
+
+@dataclass
+class PhysicsConfig:
+    """Stage 2: PyBullet stepping and contact parameters (Kubric MOVi-F values)."""
+
+    step_hz: float = 240.0
+    gravity: float = -10.0
+    settle_frames: int = 100
+    floor_friction: float = 0.3
+    floor_restitution: float = 0.5
+    settle_friction: float = 1.0
+    settle_restitution: float = 0.0
+    object_friction: float = 0.5
+    object_restitution: float = 0.5
+    max_speed: float = 50.0  # m/s; faster means the simulation exploded and the sample is retried
+
+    def check(self, key: str) -> None:
+        _check_positive(f"{key}.step_hz", self.step_hz)
+        _check_positive(f"{key}.max_speed", self.max_speed)
+        if self.settle_frames < 0:
+            _fail(f"{key}.settle_frames", "must be >= 0")
+
+
+@dataclass
+class UpsampleConfig:
+    """Stage 4: adaptive temporal upsampling."""
+
+    interpolator: str = "rife"  # rife | flow | linear
+    max_motion_px: float = 1.0
+    max_subframes: int = 64
+    device: str = "auto"
+    batch_size: int = 4
+
+    def check(self, key: str) -> None:
+        if self.interpolator not in ("rife", "flow", "linear"):
+            _fail(f"{key}.interpolator", f"must be 'rife', 'flow' or 'linear', got '{self.interpolator}'")
+        _check_positive(f"{key}.max_motion_px", self.max_motion_px)
+        _check_positive(f"{key}.max_subframes", self.max_subframes)
+        _check_positive(f"{key}.batch_size", self.batch_size)
+        if self.device not in ("auto", "cpu", "gpu"):
+            _fail(f"{key}.device", f"must be 'auto', 'cpu' or 'gpu', got '{self.device}'")
+
+
+@dataclass
+class EventsConfig:
+    """Stage 5: ESIM and optional sensor non-idealities (all off in the paper preset)."""
+
+    contrast_pos: Range = (0.16, 0.34)
+    contrast_neg: Range = (0.16, 0.34)
+    log_eps: float = 1e-3
+    refractory_us: int = 0
+    threshold_mismatch_sigma: float = 0.0
+    leak_rate_hz: float = 0.0
+    shot_noise_rate_hz: float = 0.0
+    lowpass_cutoff_hz: float = 0.0  # 0: no photoreceptor low-pass
+    device: str = "auto"
+
+    def check(self, key: str) -> None:
+        for name in ("contrast_pos", "contrast_neg"):
+            _check_range(f"{key}.{name}", getattr(self, name))
+            if getattr(self, name)[0] <= 0:
+                _fail(f"{key}.{name}", "contrast thresholds must be > 0")
+        _check_positive(f"{key}.log_eps", self.log_eps)
+        for name in ("refractory_us", "threshold_mismatch_sigma", "leak_rate_hz",
+                     "shot_noise_rate_hz", "lowpass_cutoff_hz"):
+            if getattr(self, name) < 0:
+                _fail(f"{key}.{name}", f"must be >= 0 (0 disables it), got {getattr(self, name)}")
+        if self.device not in ("auto", "cpu", "gpu"):
+            _fail(f"{key}.device", f"must be 'auto', 'cpu' or 'gpu', got '{self.device}'")
+
+
+@dataclass
+class TracksConfig:
+    """Stage 6: query sampling and visibility tests."""
+
+    num_tracks: int = 2048
+    grid_stride: int = 4
+    segment_cap: float = 0.1
+    depth_tolerance: float = 0.99
+    segment_radius: int = 1
+
+    def check(self, key: str) -> None:
+        _check_positive(f"{key}.num_tracks", self.num_tracks)
+        _check_positive(f"{key}.grid_stride", self.grid_stride)
+        if not 0.0 < self.segment_cap <= 1.0:
+            _fail(f"{key}.segment_cap", f"must be in (0, 1], got {self.segment_cap}")
+        if not 0.0 < self.depth_tolerance <= 1.0:
+            _fail(f"{key}.depth_tolerance", f"must be in (0, 1], got {self.depth_tolerance}")
+        if self.segment_radius < 0:
+            _fail(f"{key}.segment_radius", "must be >= 0")
+
+
+ANNOTATIONS = ("radiance", "depth", "segmentation", "normals", "object_coordinates",
+               "forward_flow", "backward_flow")
+
+
+@dataclass
+class OutputConfig:
+    """Stage 7: what the sample file keeps and how hard it is compressed."""
+
+    annotations: list[str] = field(default_factory=lambda: list(ANNOTATIONS))
+    compression_level: int = 5
+
+    def check(self, key: str) -> None:
+        for name in self.annotations:
+            if name not in ANNOTATIONS:
+                _fail(f"{key}.annotations", f"unknown annotation '{name}'; choose from {list(ANNOTATIONS)}")
+        if not 0 <= self.compression_level <= 9:
+            _fail(f"{key}.compression_level", f"must be in 0..9, got {self.compression_level}")
+
+
+@dataclass
+class DatasetConfig:
+    """Dataset-level settings: seed, splits and retries."""
+
+    seed: int = 0
+    split_fractions: Vec3 = (0.8, 0.15, 0.05)
+    max_retries: int = 2
+
+    def check(self, key: str) -> None:
+        if self.seed < 0:
+            _fail(f"{key}.seed", f"must be >= 0, got {self.seed}")
+        if any(f < 0 for f in self.split_fractions) or abs(sum(self.split_fractions) - 1.0) > 1e-6:
+            _fail(f"{key}.split_fractions", "need three non-negative fractions (train, val, test) summing to 1")
+        if self.max_retries < 0:
+            _fail(f"{key}.max_retries", "must be >= 0")
+
+
+@dataclass
+class Config:
+    """The whole pipeline configuration; `name` records which preset or file it came from."""
+
+    name: str = "default"
+    render: RenderConfig = field(default_factory=RenderConfig)
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    physics: PhysicsConfig = field(default_factory=PhysicsConfig)
+    upsample: UpsampleConfig = field(default_factory=UpsampleConfig)
+    events: EventsConfig = field(default_factory=EventsConfig)
+    tracks: TracksConfig = field(default_factory=TracksConfig)
+    output: OutputConfig = field(default_factory=OutputConfig)
+    dataset: DatasetConfig = field(default_factory=DatasetConfig)
+
+    def check(self, key: str = "") -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if dataclasses.is_dataclass(value):
+                value.check(f.name)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), sort_keys=True)
+
+
+def _type_name(tp: Any) -> str:
+    origin = typing.get_origin(tp)
+    if origin in (tuple, list):
+        args = typing.get_args(tp)
+        inner = _type_name(args[0]) if args else "value"
+        n = f"{len(args)} " if origin is tuple else ""
+        return f"a list of {n}{inner}s"
+    return {int: "integer", float: "number", bool: "boolean", str: "string"}.get(tp, str(tp))
+
+
+def _coerce(key: str, value: Any, tp: Any) -> Any:
+    """Convert a TOML value to the field's declared type, or fail naming the key."""
+    origin = typing.get_origin(tp)
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if not isinstance(value, (list, tuple)) or len(value) != len(args):
+            _fail(key, f"expected {_type_name(tp)}, got {value!r}")
+        return tuple(_coerce(key, v, a) for v, a in zip(value, args))
+    if origin is list:
+        (inner,) = typing.get_args(tp)
+        if not isinstance(value, (list, tuple)):
+            _fail(key, f"expected {_type_name(tp)}, got {value!r}")
+        return [_coerce(key, v, inner) for v in value]
+    if tp is bool:
+        if not isinstance(value, bool):
+            _fail(key, f"expected true or false, got {value!r}")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            _fail(key, f"expected an integer, got {value!r}")
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            _fail(key, f"expected a number, got {value!r}")
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            _fail(key, f"expected a string, got {value!r}")
+        return value
+    raise TypeError(f"unsupported config field type {tp} at {key}")
+
+
+def merge_into(obj: Any, data: dict[str, Any], prefix: str = "") -> None:
+    """Apply a (nested) mapping onto a dataclass instance in place, type-checking every key."""
+    hints = typing.get_type_hints(type(obj))
+    names = {f.name for f in dataclasses.fields(obj)}
+    for name, value in data.items():
+        key = f"{prefix}{name}"
+        if name not in names:
+            _fail(key, f"unknown key; valid keys here are {sorted(names)}")
+        tp = hints[name]
+        current = getattr(obj, name)
+        if dataclasses.is_dataclass(current):
+            if not isinstance(value, dict):
+                _fail(key, f"expected a table [{key}], got {value!r}")
+            merge_into(current, value, prefix=f"{key}.")
+        else:
+            setattr(obj, name, _coerce(key, value, tp))
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
+    try:
+        with open(path, "rb") as handle:
+            return tomllib.load(handle)
+    except FileNotFoundError:
+        raise ConfigError(f"config file '{path}' does not exist; pass an existing TOML file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"config file '{path}' is not valid TOML: {exc}") from None
+
+
+def preset_names() -> list[str]:
+    return sorted(p.stem for p in PRESET_DIR.glob("*.toml"))
+
+
+def preset_path(name: str) -> Path:
+    path = PRESET_DIR / f"{name}.toml"
+    if not path.is_file():
+        raise ConfigError(f"unknown preset '{name}'; choose one of {preset_names()}")
+    return path
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """Split `a.b=value`; the value is read as TOML (numbers, booleans, lists) or else as a plain string."""
+    if "=" not in text:
+        raise ConfigError(f"override '{text}' is not of the form key=value (e.g. render.width=64)")
+    key, raw = text.split("=", 1)
+    key = key.strip()
+    if not key or any(not part for part in key.split(".")):
+        raise ConfigError(f"override '{text}' has an empty key; write e.g. render.width=64")
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return key.split("."), value
+
+
+def _nest(parts: list[str], value: Any) -> dict[str, Any]:
+    out: dict[str, Any] = {parts[-1]: value}
+    for part in reversed(parts[:-1]):
+        out = {part: out}
+    return out
+
+
+def load_config(preset: str | None = None, config_file: str | Path | None = None,
+                overrides: list[str] | tuple[str, ...] = ()) -> Config:
+    """Defaults, then a preset or a file (not both), then `--set` overrides; validated at the end."""
+    if preset is not None and config_file is not None:
+        raise ConfigError("give either --preset or --config, not both")
+    cfg = Config()
+    if preset is not None or config_file is None:
+        source = preset_path(preset or "eventkubric")
+        cfg.name = source.stem
+    else:
+        source = Path(config_file)
+        cfg.name = source.stem
+    merge_into(cfg, _read_toml(source))
+    for text in overrides:
+        parts, value = parse_override(text)
+        merge_into(cfg, _nest(parts, value))
+    cfg.check()
+    return cfg
+
+
+def config_from_dict(data: dict[str, Any]) -> Config:
+    """Rebuild a Config from `Config.to_dict()` output (e.g. the JSON stored in a sample's attrs)."""
+    cfg = Config()
+    merge_into(cfg, data)
+    cfg.check()
+    return cfg
+
+
+def add_config_arguments(parser: argparse.ArgumentParser, default_preset: str | None = None) -> None:
+    """The shared `--preset/--config/--set` flags of every command that runs the pipeline."""
+    group = parser.add_argument_group("configuration")
+    group.add_argument("--preset", default=None,
+                       help=f"preset in pipelines/ (default: {default_preset or 'eventkubric'})")
+    group.add_argument("--config", default=None, help="a TOML file instead of a preset")
+    group.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                       help="override one key, e.g. --set render.width=64 (repeatable)")
+    parser.set_defaults(default_preset=default_preset)
+
+
+def config_from_args(args: argparse.Namespace) -> Config:
+    preset = args.preset
+    if preset is None and args.config is None:
+        preset = getattr(args, "default_preset", None)
+    return load_config(preset=preset, config_file=args.config, overrides=args.overrides)
+

@@ -1,0 +1,29 @@
+"""One exception family so the CLI can turn any expected failure into one line and exit status 2."""
+
+
+class EventKubricError(Exception):
+    """Base of every error a user can cause and fix (bad config, missing file, ...)."""
+
+
+class ConfigError(EventKubricError):
+    """A configuration key is unknown, mistyped or holds an impossible value."""
+
+
+class AssetError(EventKubricError):
+    """An asset file is missing, unreadable or not a usable mesh/image."""
+
+
+class WeightsError(EventKubricError):
+    """Network weights are missing or do not match the expected checkpoint."""
+
+
+class InputError(EventKubricError):
+    """Arrays or files handed to a stage violate its documented contract."""
+
+
+class SampleError(EventKubricError):
+    """A sample file is missing, truncated or does not follow the data contract."""
+
+
+class DatasetError(EventKubricError):
+    """An output dataset folder cannot be used as asked (config mismatch, unwritable, ...)."""
