@@ -370,12 +370,13 @@ def _read_toml(path: Path) -> dict[str, Any]:
 
 
 def preset_names() -> list[str]:
-    return sorted(p.stem for p in PRESET_DIR.glob("*.toml"))
+    """Pipeline presets; `train_*.toml` files beside them configure the tracker instead."""
+    return sorted(p.stem for p in PRESET_DIR.glob("*.toml") if not p.stem.startswith("train_"))
 
 
 def preset_path(name: str) -> Path:
     path = PRESET_DIR / f"{name}.toml"
-    if not path.is_file():
+    if name not in preset_names() or not path.is_file():
         raise ConfigError(f"unknown preset '{name}'; choose one of {preset_names()}")
     return path
 

@@ -27,3 +27,11 @@ class SampleError(EventKubricError):
 
 class DatasetError(EventKubricError):
     """An output dataset folder cannot be used as asked (config mismatch, unwritable, ...)."""
+
+
+class SimulationError(EventKubricError):
+    """Physics failed for this seed (no overlap-free placement, explosion); the sample may be retried."""
+
+
+class RenderError(EventKubricError):
+    """Blender failed to render or wrote incomplete passes; the sample may be retried."""
