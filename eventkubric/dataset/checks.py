@@ -1,0 +1,194 @@
+"""Contract checks of one sample file: structure (groups, dtypes, shapes) and content.
+
+Content checks read every dataset in bounded pieces (frame by frame, event chunks), so a corrupted chunk
+is found and a paper-size sample never has to fit in memory.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from eventkubric.config import ANNOTATIONS
+from eventkubric.dataset.sample import open_sample
+from eventkubric.dataset.schema import ATTRS, FIELDS, GROUPS, dtype_matches, shape_problem
+from eventkubric.errors import SampleError
+
+EVENT_CHUNK = 1 << 22
+POSE_TOLERANCE = 1e-6
+QUERY_TOLERANCE_PX = 0.05
+
+
+@dataclass
+class SampleReport:
+    """What the validator found in one file; `ok` when `problems` is empty."""
+
+    path: Path
+    problems: list[str] = field(default_factory=list)
+    split: str = ""
+    frames: int = 0
+    events: int = 0
+    tracks: int = 0
+    size_bytes: int = 0
+
+    @property
+    def ok(self) -> bool:
+        return not self.problems
+
+
+def _kept_annotations(h5: h5py.File, report: SampleReport) -> tuple[str, ...]:
+    try:
+        return tuple(json.loads(h5.attrs["config"])["output"]["annotations"])
+    except (KeyError, TypeError, ValueError):
+        report.problems.append("attr 'config' is not the JSON of a Config with output.annotations")
+        return ANNOTATIONS
+
+
+def _check_structure(h5: h5py.File, report: SampleReport) -> dict[str, int]:
+    for name in ATTRS:
+        if name not in h5.attrs:
+            report.problems.append(f"attr '{name}' missing")
+    for name in GROUPS:
+        if name not in h5 or not isinstance(h5[name], h5py.Group):
+            report.problems.append(f"group '{name}/' missing")
+    sizes = {s: int(h5.attrs[a]) for s, a in (("T", "num_frames"), ("H", "height"), ("W", "width"))
+             if a in h5.attrs}
+    kept = _kept_annotations(h5, report)
+    for key, spec in FIELDS.items():
+        if key not in h5:
+            if not spec.optional or key.split("/", 1)[1] in kept:
+                report.problems.append(f"dataset '{key}' missing")
+            continue
+        data = h5[key]
+        if not dtype_matches(data.dtype, spec.dtype):
+            report.problems.append(f"'{key}' has dtype {data.dtype}, the contract says {spec.dtype}")
+        problem = shape_problem(data.shape, spec.shape, sizes)
+        if problem:
+            report.problems.append(f"'{key}' {problem}")
+    return sizes
+
+
+def _check_events(h5: h5py.File, sizes: dict[str, int], report: SampleReport) -> None:
+    x, y, t, p = (h5[f"events/{k}"] for k in "xytp")
+    count = t.shape[0]
+    report.events = count
+    end_us = int(h5["frames/timestamps"][-1]) if h5["frames/timestamps"].shape[0] else 0
+    ms_to_idx = h5["events/ms_to_idx"][:].astype(np.int64)
+    expected = np.zeros(len(ms_to_idx), dtype=np.int64)
+    thresholds = np.arange(len(ms_to_idx), dtype=np.int64) * 1000
+    previous = None
+    for start in range(0, count, EVENT_CHUNK):
+        stop = min(count, start + EVENT_CHUNK)
+        tc = t[start:stop]
+        if (np.diff(tc) < 0).any() or (previous is not None and tc[0] < previous):
+            report.problems.append(f"events/t decreases within events {start}..{stop}")
+            return
+        previous = tc[-1]
+        if tc[0] < 0 or tc[-1] > end_us:
+            report.problems.append(f"events/t outside [0, {end_us}] us (last frame time)")
+        xc, yc, pc = x[start:stop], y[start:stop], p[start:stop]
+        if (xc >= sizes.get("W", 0)).any() or (yc >= sizes.get("H", 0)).any():
+            report.problems.append("events outside the image (x >= width or y >= height)")
+        if not np.isin(pc, (-1, 1)).all():
+            report.problems.append("events/p holds values other than +1 and -1")
+        expected += np.searchsorted(tc, thresholds, side="left")
+    if count and len(ms_to_idx) < int(previous) // 1000 + 1:
+        report.problems.append(f"events/ms_to_idx has {len(ms_to_idx)} entries, too few to reach the last "
+                               f"event at {int(previous)} us")
+    bad = np.flatnonzero(ms_to_idx != expected)
+    if bad.size:
+        report.problems.append(f"events/ms_to_idx[{bad[0]}] = {ms_to_idx[bad[0]]}, but the first event with "
+                               f"t >= {bad[0] * 1000} us is {expected[bad[0]]}")
+
+
+def _check_frames(h5: h5py.File, sizes: dict[str, int], num_objects: int, report: SampleReport) -> None:
+    fps = float(h5.attrs.get("fps", 0) or 0)
+    stamps = h5["frames/timestamps"][:]
+    report.frames = len(stamps)
+    if fps > 0 and np.abs(stamps - np.arange(len(stamps)) * 1e6 / fps).max(initial=0) > 1.0:
+        report.problems.append(f"frames/timestamps are not k*1e6/fps us (fps {fps})")
+    for name in ("rgb", *ANNOTATIONS):
+        if f"frames/{name}" not in h5:
+            continue
+        data = h5[f"frames/{name}"]
+        for k in range(data.shape[0]):
+            frame = data[k]
+            if name == "rgb":
+                continue
+            if name == "segmentation":
+                if frame.max(initial=0) > num_objects:
+                    report.problems.append(f"frames/segmentation frame {k} has ids above {num_objects} objects")
+                    break
+            elif name == "depth":
+                if np.isnan(frame).any() or (frame <= 0).any():
+                    report.problems.append(f"frames/depth frame {k} has NaN or non-positive distances")
+                    break
+            elif not np.isfinite(frame).all():
+                report.problems.append(f"frames/{name} frame {k} has non-finite values")
+                break
+
+
+def _check_poses(h5: h5py.File, report: SampleReport) -> None:
+    for key in ("camera/poses", "objects/poses"):
+        poses = h5[key][:]
+        if not np.isfinite(poses).all() or (poses.size and np.abs(
+                poses[..., 3, :] - np.array([0, 0, 0, 1])).max() > POSE_TOLERANCE):
+            report.problems.append(f"'{key}' are not finite rigid 4x4 matrices (last row 0 0 0 1)")
+    K = h5["camera/K"][:]
+    if not np.isfinite(K).all() or not np.allclose(K[2], (0, 0, 1)) or K[0, 0] <= 0 or K[1, 1] <= 0:
+        report.problems.append("'camera/K' is not a pinhole intrinsic matrix")
+
+
+def _check_tracks(h5: h5py.File, sizes: dict[str, int], num_objects: int, report: SampleReport) -> None:
+    points = h5["tracks/points"][:]
+    visible = h5["tracks/visible"][:].astype(bool)
+    queries = h5["tracks/queries"][:]
+    report.tracks = len(points)
+    if not np.isfinite(points[visible]).all():
+        report.problems.append("tracks/points are not finite where visible")
+        return
+    width, height = sizes.get("W", 0), sizes.get("H", 0)
+    seen = points[visible]
+    if seen.size and ((seen < -0.5).any() or (seen[:, 0] > width - 0.5).any()
+                      or (seen[:, 1] > height - 0.5).any()):
+        report.problems.append("tracks/points visible outside the image")
+    if h5["tracks/segment"].shape[0] and h5["tracks/segment"][:].max() > num_objects:
+        report.problems.append(f"tracks/segment names objects beyond the {num_objects} in objects/")
+    if not len(queries):
+        return
+    frame = queries[:, 0]
+    if not np.isfinite(queries).all() or (frame != np.round(frame)).any() or frame.min() < 0 \
+            or frame.max() >= points.shape[1]:
+        report.problems.append("tracks/queries frames are not integer frame numbers of the clip")
+        return
+    rows, cols = np.arange(len(queries)), frame.astype(int)
+    if not visible[rows, cols].all():
+        report.problems.append("a track is not visible at its own query frame")
+    elif np.abs(points[rows, cols] - queries[:, 1:]).max() > QUERY_TOLERANCE_PX:
+        report.problems.append("a track does not pass through its query point")
+
+
+def check_sample(path: str | Path) -> SampleReport:
+    """Every contract check on one sample file; problems are collected, not raised."""
+    report = SampleReport(Path(path))
+    try:
+        report.size_bytes = report.path.stat().st_size
+        with open_sample(report.path) as h5:
+            report.split = str(h5.attrs.get("split", ""))
+            sizes = _check_structure(h5, report)
+            if report.problems:
+                return report
+            num_objects = h5["objects/is_dynamic"].shape[0]
+            _check_frames(h5, sizes, num_objects, report)
+            _check_events(h5, sizes, report)
+            _check_tracks(h5, sizes, num_objects, report)
+            _check_poses(h5, report)
+    except SampleError as exc:
+        report.problems.append(str(exc))
+    except (OSError, KeyError, ValueError, RuntimeError) as exc:
+        report.problems.append(f"unreadable data ({type(exc).__name__}: {str(exc).splitlines()[0]})")
+    return report

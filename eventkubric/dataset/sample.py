@@ -1,0 +1,129 @@
+"""Where sample files live in a dataset folder, how they are opened, packed and published atomically.
+
+A sample becomes visible under `DATASET/samples/sample_XXXXXX.h5` only through `os.replace` of a complete,
+closed and fsynced file, so a killed run never leaves a partial file under a final name.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any, Iterable
+
+import h5py
+
+from eventkubric.dataset import h5io  # noqa: F401  (registers the Blosc filter for readers)
+from eventkubric.errors import SampleError
+
+SAMPLES_DIR = "samples"
+WORK_DIR = "work"
+FAILED_DIR = "failed"
+SPLITS_DIR = "splits"
+MANIFEST = "dataset.json"
+LOG_FILE = "gen.log"
+SUFFIX = ".h5"
+
+
+def sample_name(index: int) -> str:
+    return f"sample_{index:06d}"
+
+
+def sample_index(name: str) -> int:
+    """Index of `sample_XXXXXX[.h5]`; SampleError for any other name."""
+    stem = Path(name).name.removesuffix(SUFFIX)
+    digits = stem.removeprefix("sample_")
+    if not stem.startswith("sample_") or not digits.isdigit():
+        raise SampleError(f"'{name}' is not a sample name of the form sample_XXXXXX.h5")
+    return int(digits)
+
+
+def sample_path(root: str | Path, index: int) -> Path:
+    return Path(root) / SAMPLES_DIR / f"{sample_name(index)}{SUFFIX}"
+
+
+def list_samples(root: str | Path) -> dict[int, Path]:
+    """Published sample files by index (temporary or foreign files are ignored)."""
+    folder = Path(root) / SAMPLES_DIR
+    found: dict[int, Path] = {}
+    if folder.is_dir():
+        for path in folder.glob(f"sample_*{SUFFIX}"):
+            try:
+                found[sample_index(path.name)] = path
+            except SampleError:
+                continue
+    return dict(sorted(found.items()))
+
+
+def open_sample(path: str | Path) -> h5py.File:
+    """Open a sample read-only, or raise SampleError naming the file and what is wrong."""
+    path = Path(path)
+    if not path.is_file():
+        raise SampleError(f"sample file '{path}' does not exist")
+    try:
+        return h5py.File(path, "r")
+    except OSError as exc:
+        raise SampleError(f"sample file '{path}' is not a readable HDF5 file ({exc}); regenerate it") from None
+
+
+def write_text_atomic(path: str | Path, text: str) -> None:
+    """Write a small text file so readers see either the old or the new content, never a mix."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "w") as handle:
+        handle.write(text)
+        handle.flush()
+        os.fsync(handle.fileno())
+    os.replace(tmp, path)
+
+
+def write_json_atomic(path: str | Path, data: Any) -> None:
+    write_text_atomic(path, json.dumps(data, indent=2, sort_keys=True) + "\n")
+
+
+def stored_bytes(h5: h5py.File) -> dict[str, int]:
+    """Bytes each top-level group occupies on disk after compression (the size the contract reports)."""
+    sizes: dict[str, int] = {}
+
+    def visit(name: str, obj: Any) -> None:
+        if isinstance(obj, h5py.Dataset):
+            group = name.split("/", 1)[0]
+            sizes[group] = sizes.get(group, 0) + obj.id.get_storage_size()
+
+    h5.visititems(visit)
+    return sizes
+
+
+def pack(work: h5py.File, target: str | Path, drop: Iterable[str], attrs: dict[str, Any]) -> None:
+    """Copy every dataset of `work` except `drop` into a fresh file at `target` (raw chunks, no recompress).
+
+    Copying, rather than deleting inside the work file, is what returns the dropped space: HDF5 does not
+    shrink a file when datasets are unlinked.
+    """
+    dropped = set(drop)
+    with h5py.File(target, "w") as out:
+        for key, value in work.attrs.items():
+            out.attrs[key] = value
+        for group_name, group in work.items():
+            if isinstance(group, h5py.Dataset):
+                work.copy(group, out, name=group_name)
+                continue
+            dest = out.require_group(group_name)
+            for key, value in group.attrs.items():
+                dest.attrs[key] = value
+            for name in group:
+                if f"{group_name}/{name}" not in dropped:
+                    work.copy(group[name], dest, name=name)
+        for key, value in attrs.items():
+            out.attrs[key] = value
+        out.attrs["stored_bytes"] = json.dumps(stored_bytes(out), sort_keys=True)
+        out.flush()
+    with open(target, "rb") as handle:
+        os.fsync(handle.fileno())
+
+
+def publish(packed: str | Path, root: str | Path, index: int) -> Path:
+    """Atomically move a packed file to its final name (same file system: work/ is inside the dataset)."""
+    final = sample_path(root, index)
+    os.replace(packed, final)
+    return final

@@ -1,0 +1,129 @@
+"""`eventkubric validate`: a conforming dataset passes; each kind of contract breach is caught."""
+
+from __future__ import annotations
+
+import os
+
+import h5py
+import numpy as np
+import pytest
+
+from eventkubric.cli import main
+from eventkubric.dataset.checks import check_sample
+from eventkubric.dataset.sample import sample_path
+
+
+def test_conforming_dataset_passes(synthetic_dataset, capsys):
+    assert main(["validate", str(synthetic_dataset)]) == 0
+    out = capsys.readouterr().out
+    assert out.count(" ok") == 4 and "PASS: 4/4" in out
+
+
+def test_sample_without_optional_annotations_passes(tmp_path, sample_writer):
+    path = sample_writer(tmp_path / "s.h5", annotations=["depth"])
+    with h5py.File(path) as h5:
+        assert "frames/radiance" not in h5 and "frames/depth" in h5
+    assert check_sample(path).ok
+
+
+def _edit(name, value):
+    def apply(h5):
+        data = value(h5)
+        del h5[name]
+        h5[name] = data
+    return apply
+
+
+def _shuffle_t(h5):
+    t = h5["events/t"][:]
+    t[[0, -1]] = t[[-1, 0]]
+    h5["events/t"][:] = t
+
+
+def _x_outside(h5):
+    x = h5["events/x"][:]
+    x[3] = h5.attrs["width"]
+    h5["events/x"][:] = x
+
+
+def _nan_visible(h5):
+    pts = h5["tracks/points"][:]
+    pts[0, 2] = np.nan
+    h5["tracks/points"][:] = pts
+
+
+def _ms_to_idx_off(h5):
+    m = h5["events/ms_to_idx"][:]
+    m[len(m) // 2] += 1
+    h5["events/ms_to_idx"][:] = m
+
+
+CORRUPTIONS = {
+    "unsorted events": (_shuffle_t, "decreases"),
+    "event outside the image": (_x_outside, "outside the image"),
+    "ms_to_idx inconsistent": (_ms_to_idx_off, "ms_to_idx"),
+    "track NaN where visible": (_nan_visible, "not finite where visible"),
+    "wrong dtype": (_edit("events/p", lambda h5: h5["events/p"][:].astype(np.int16)), "dtype"),
+    "missing dataset": (lambda h5: h5.__delitem__("tracks/visible"), "'tracks/visible' missing"),
+    "missing kept annotation": (lambda h5: h5.__delitem__("frames/depth"), "'frames/depth' missing"),
+    "shape mismatch": (_edit("camera/poses", lambda h5: h5["camera/poses"][:-1]), "camera/poses"),
+    "bad polarity": (_edit("events/p", lambda h5: np.zeros_like(h5["events/p"][:])), "+1 and -1"),
+    "segment id beyond objects": (lambda h5: h5["tracks/segment"].__setitem__(0, 7), "tracks/segment"),
+}
+
+
+@pytest.mark.parametrize("kind", sorted(CORRUPTIONS))
+def test_corruption_is_detected(synthetic_dataset, capsys, kind):
+    mutate, message = CORRUPTIONS[kind]
+    path = sample_path(synthetic_dataset, 2)
+    with h5py.File(path, "r+") as h5:
+        mutate(h5)
+    report = check_sample(path)
+    assert not report.ok and any(message in p for p in report.problems), report.problems
+    assert main(["validate", str(synthetic_dataset)]) == 1
+    out = capsys.readouterr().out
+    assert "sample_000002.h5" in out and "FAIL" in out and "3/4 samples pass" in out
+
+
+def test_flipped_bytes_in_a_compressed_chunk_are_detected(synthetic_dataset):
+    path = sample_path(synthetic_dataset, 1)
+    with h5py.File(path) as h5:
+        info = h5["frames/rgb"].id.get_chunk_info(3)
+    with open(path, "r+b") as handle:
+        handle.seek(info.byte_offset + 8)
+        handle.write(bytes(range(64)))
+    report = check_sample(path)
+    assert not report.ok and "unreadable" in report.problems[0]
+
+
+def test_truncated_file_is_detected(synthetic_dataset):
+    path = sample_path(synthetic_dataset, 0)
+    os.truncate(path, path.stat().st_size // 2)
+    report = check_sample(path)
+    assert not report.ok
+
+
+def test_splits_must_cover_every_sample(synthetic_dataset, capsys):
+    train = synthetic_dataset / "splits" / "train.txt"
+    lines = train.read_text().splitlines()
+    train.write_text("\n".join(lines[1:]) + "\n")
+    assert main(["validate", str(synthetic_dataset)]) == 1
+    assert f"{lines[0]} is in no split" in capsys.readouterr().out
+
+
+def test_split_listing_a_missing_file_fails(synthetic_dataset, capsys):
+    (synthetic_dataset / "splits" / "test.txt").write_text("sample_000099.h5\n")
+    assert main(["validate", str(synthetic_dataset)]) == 1
+    assert "sample_000099.h5, which is not in samples/" in capsys.readouterr().out
+
+
+def test_deleted_sample_makes_the_dataset_incomplete(synthetic_dataset, capsys):
+    sample_path(synthetic_dataset, 3).unlink()
+    assert main(["validate", str(synthetic_dataset)]) == 1
+    assert "3 sample files but the manifest asks for 4" in capsys.readouterr().out
+
+
+def test_not_a_dataset_is_a_usage_error(tmp_path, capsys):
+    assert main(["validate", str(tmp_path / "nowhere")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "neither a sample file nor a dataset folder" in err
