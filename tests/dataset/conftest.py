@@ -19,6 +19,9 @@ from eventkubric.dataset.manifest import split_of, write_manifest
 from eventkubric.dataset.sample import SAMPLES_DIR, sample_path
 
 SIDE = 6
+SQUARE_RGB = (230, 120, 10)
+BACKGROUND_RGB = (20, 30, 40)
+TOP = 24 // 2 - SIDE // 2  # square rows TOP..TOP+SIDE-1 at the default height
 
 
 def square_left(frame: int, speed: int) -> int:
@@ -54,7 +57,7 @@ def write_synthetic_sample(path: Path, index: int = 0, frames: int = 6, height: 
         ) if name in cfg.output.annotations}
         for k in range(frames):
             m = masks[k]
-            rgb[k] = np.where(m[..., None], 230, 20).astype(np.uint8)
+            rgb[k] = np.where(m[..., None], SQUARE_RGB, BACKGROUND_RGB).astype(np.uint8)
             values = {"radiance": np.where(m[..., None], 0.8, 0.01), "depth": np.where(m, 9.0, 10.0),
                       "segmentation": m.astype(np.uint16), "normals": np.broadcast_to((0, 0, 1), m.shape + (3,)),
                       "object_coordinates": np.where(m[..., None], 0.5, 0.0),

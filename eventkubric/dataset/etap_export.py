@@ -1,0 +1,134 @@
+"""Export a dataset in the sample layout the public ETAP code (tub-rip/ETAP) reads.
+
+OUT/<split>/sample_XXXXXX/ holds `annotations.npy` (a pickled dict: `target_points` float32 [P,T,2] in
+raster coordinates, pixel centres at +0.5, and `occluded` bool [P,T]), `data.hdf5` (`rgba` uint8 [T,H,W,4]
+stored as BGRA with opaque alpha, since ETAP flips the channel axis and blends with alpha; plus the kept
+annotations), `events/NNNNN.npz` (x, y, t in int64 ns, p in +-1) and `metadata.json`.
+
+ETAP places frame k at k*2.0/95 s whatever the frame rate; by default event times are scaled so that our
+frame k (k/fps s) lands there too, and the scale is recorded in metadata.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from eventkubric.dataset.manifest import SPLITS, read_split
+from eventkubric.dataset.sample import SAMPLES_DIR, open_sample, write_json_atomic
+from eventkubric.errors import DatasetError
+
+ETAP_FRAMES = 96
+ETAP_DURATION_S = 2.0
+ETAP_MIN_TRACKS = 500  # its evaluation config's traj_per_sample; samples with P <= this are skipped
+RASTER_OFFSET = 0.5
+ANNOTATION_NAMES = {"depth": "depth", "segmentation": "segmentation", "normals": "normal",
+                    "object_coordinates": "object_coordinates", "forward_flow": "forward_flow",
+                    "backward_flow": "backward_flow"}
+
+
+def time_scale(fps: float, map_time: bool) -> float:
+    """Factor from our time base (frame k at k/fps s) to ETAP's (frame k at k*2.0/95 s)."""
+    return ETAP_DURATION_S / (ETAP_FRAMES - 1) * fps if map_time else 1.0
+
+
+def write_annotations(h5: h5py.File, folder: Path) -> int:
+    points = h5["tracks/points"][:].astype(np.float32) + np.float32(RASTER_OFFSET)
+    occluded = ~h5["tracks/visible"][:].astype(bool)
+    np.save(folder / "annotations.npy", {"target_points": points, "occluded": occluded}, allow_pickle=True)
+    return len(points)
+
+
+def write_frames(h5: h5py.File, folder: Path) -> None:
+    frames = h5["frames"]
+    count, height, width, _ = frames["rgb"].shape
+    with h5py.File(folder / "data.hdf5", "w") as out:
+        rgba = out.create_dataset("rgba", shape=(count, height, width, 4), dtype=np.uint8,
+                                  chunks=(1, height, width, 4))
+        for k in range(count):
+            rgb = frames["rgb"][k]
+            rgba[k] = np.concatenate([rgb[..., ::-1], np.full((height, width, 1), 255, np.uint8)], axis=-1)
+        out.create_dataset("subsample_indices", data=np.arange(count, dtype=np.int64))
+        for ours, theirs in ANNOTATION_NAMES.items():
+            if ours in frames:
+                data = frames[ours]
+                shape = data.shape if data.ndim == 4 else (*data.shape, 1)
+                target = out.create_dataset(theirs, shape=shape, dtype=data.dtype, chunks=(1, *shape[1:]))
+                for k in range(count):
+                    target[k] = data[k].reshape(shape[1:])
+
+
+def write_events(h5: h5py.File, folder: Path, scale: float, per_file: int) -> int:
+    (folder / "events").mkdir()
+    count = h5["events/t"].shape[0]
+    for number, start in enumerate(range(0, max(count, 1), per_file)):
+        stop = min(count, start + per_file)
+        t_ns = np.round(h5["events/t"][start:stop].astype(np.float64) * 1000.0 * scale).astype(np.int64)
+        np.savez(folder / "events" / f"{number:05d}.npz", x=h5["events/x"][start:stop],
+                 y=h5["events/y"][start:stop], t=t_ns, p=h5["events/p"][start:stop])
+    return count
+
+
+def export_sample(source: Path, folder: Path, map_time: bool, per_file: int) -> dict:
+    """Write one sample folder (into a temporary name, renamed when complete)."""
+    tmp = folder.with_name(folder.name + ".tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    with open_sample(source) as h5:
+        fps = float(h5.attrs["fps"])
+        scale = time_scale(fps, map_time)
+        tracks = write_annotations(h5, tmp)
+        write_frames(h5, tmp)
+        events = write_events(h5, tmp, scale, per_file)
+        metadata = {
+            "source": str(source), "index": int(h5.attrs["index"]), "seed": int(h5.attrs["seed"]),
+            "split": str(h5.attrs["split"]), "width": int(h5.attrs["width"]),
+            "height": int(h5.attrs["height"]), "num_frames": int(h5.attrs["num_frames"]), "fps": fps,
+            "num_events": events, "num_tracks": tracks,
+            "contrast_threshold_pos": float(h5.attrs["contrast_threshold_pos"]),
+            "contrast_threshold_neg": float(h5.attrs["contrast_threshold_neg"]),
+            "raster_offset_px": RASTER_OFFSET,
+            "time_base": {"mapped_to_etap": map_time, "scale": scale,
+                          "frame_time_s": f"k*{ETAP_DURATION_S}/{ETAP_FRAMES - 1}" if map_time else f"k/{fps}",
+                          "event_t_unit": "ns"},
+            "etap_usable": tracks > ETAP_MIN_TRACKS and int(h5.attrs["num_frames"]) == ETAP_FRAMES,
+        }
+    write_json_atomic(tmp / "metadata.json", metadata)
+    shutil.rmtree(folder, ignore_errors=True)
+    tmp.rename(folder)
+    return metadata
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("dataset", help="dataset folder made by eventkubric-gen")
+    parser.add_argument("out", help="output folder (OUT/<split>/sample_XXXXXX/)")
+    parser.add_argument("--splits", nargs="+", choices=SPLITS, default=list(SPLITS))
+    parser.add_argument("--no-time-mapping", dest="map_time", action="store_false",
+                        help="keep event times at k/fps instead of mapping frame k to k*2.0/95 s")
+    parser.add_argument("--events-per-file", type=int, default=1_000_000)
+
+
+def run(args: argparse.Namespace) -> int:
+    root, out = Path(args.dataset), Path(args.out)
+    if args.events_per_file <= 0:
+        raise DatasetError(f"--events-per-file must be >= 1, got {args.events_per_file}")
+    lists = {split: read_split(root, split) for split in args.splits}
+    unusable = 0
+    for split, names in lists.items():
+        for name in names:
+            folder = out / split / Path(name).stem
+            meta = export_sample(root / SAMPLES_DIR / name, folder, args.map_time, args.events_per_file)
+            unusable += not meta["etap_usable"]
+    total = sum(len(v) for v in lists.values())
+    print(f"exported {total} samples to {out} ({', '.join(f'{s}: {len(v)}' for s, v in lists.items())})")
+    if unusable:
+        print(f"note: {unusable} samples have <= {ETAP_MIN_TRACKS} tracks or not {ETAP_FRAMES} frames; "
+              "ETAP's loader skips or cannot index them")
+    write_json_atomic(out / "export.json", {"source": str(root), "map_time": args.map_time,
+                                            "counts": {s: len(v) for s, v in lists.items()}})
+    return 0

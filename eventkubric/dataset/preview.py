@@ -1,0 +1,121 @@
+"""Preview one sample as a video (MP4) or GIF: per frame interval, events as red (+) and blue (-) pixels,
+tracks as coloured dots with short tails (hollow where occluded), optionally beside the RGB frame.
+
+Frame k of the video shows the events with t in [t_{k-1}, t_k) and the tracks at frame k, so the video has
+exactly num_frames frames at the sample's frame rate.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Iterator
+
+import cv2
+import h5py
+import numpy as np
+
+from eventkubric.dataset.sample import event_range, open_sample
+from eventkubric.errors import InputError
+
+POSITIVE = (255, 40, 40)
+NEGATIVE = (40, 80, 255)
+BACKGROUND = (0, 0, 0)
+
+
+def event_image(h5: h5py.File, start_us: int, stop_us: int, height: int, width: int) -> np.ndarray:
+    """RGB image of the events in [start, stop): the last polarity at each pixel wins."""
+    image = np.zeros((height, width, 3), dtype=np.uint8)
+    image[:] = BACKGROUND
+    a, b = event_range(h5, start_us, stop_us)
+    if b > a:
+        x, y, p = (h5[f"events/{k}"][a:b] for k in "xyp")
+        image[y, x] = np.where((p > 0)[:, None], POSITIVE, NEGATIVE)
+    return image
+
+
+def track_colours(count: int) -> np.ndarray:
+    hues = (np.arange(count) * 179 // max(count, 1)).astype(np.uint8)
+    hsv = np.stack([hues, np.full(count, 220, np.uint8), np.full(count, 255, np.uint8)], axis=-1)
+    return cv2.cvtColor(hsv[None], cv2.COLOR_HSV2RGB)[0].astype(int)
+
+
+def draw_tracks(image: np.ndarray, points: np.ndarray, visible: np.ndarray, frame: int, scale: int,
+                tail: int, colours: np.ndarray) -> None:
+    """Tracks at `frame` on an image already upscaled by `scale` (pixel centre (i, j) -> (i+0.5)*scale)."""
+    radius = max(2, scale)
+    to_px = lambda xy: tuple(int(round(v)) for v in (xy + 0.5) * scale)  # noqa: E731
+    for n in range(len(points)):
+        colour = tuple(int(c) for c in colours[n])
+        for k in range(max(0, frame - tail), frame):
+            if visible[n, k] and visible[n, k + 1]:
+                cv2.line(image, to_px(points[n, k]), to_px(points[n, k + 1]), colour, 1, cv2.LINE_AA)
+        if np.isfinite(points[n, frame]).all():
+            cv2.circle(image, to_px(points[n, frame]), radius, colour, -1 if visible[n, frame] else 1,
+                       cv2.LINE_AA)
+
+
+def preview_frames(h5: h5py.File, scale: int, tail: int, max_tracks: int, with_rgb: bool) -> Iterator[np.ndarray]:
+    height, width = int(h5.attrs["height"]), int(h5.attrs["width"])
+    stamps = h5["frames/timestamps"][:]
+    chosen = np.linspace(0, h5["tracks/points"].shape[0] - 1, min(max_tracks, h5["tracks/points"].shape[0]))
+    chosen = np.unique(chosen.astype(int)) if len(chosen) else np.zeros(0, int)
+    points = h5["tracks/points"][:][chosen]
+    visible = h5["tracks/visible"][:][chosen].astype(bool)
+    colours = track_colours(len(chosen))
+    for k in range(len(stamps)):
+        start = int(stamps[k - 1]) if k else int(stamps[0])
+        events = event_image(h5, start, int(stamps[k]), height, width)
+        events = np.ascontiguousarray(np.repeat(np.repeat(events, scale, 0), scale, 1))
+        draw_tracks(events, points, visible, k, scale, tail, colours)
+        if with_rgb:
+            rgb = np.repeat(np.repeat(h5["frames/rgb"][k], scale, 0), scale, 1)
+            events = np.concatenate([rgb, events], axis=1)
+        yield even_sized(events)
+
+
+def even_sized(image: np.ndarray) -> np.ndarray:
+    """Pad to even width and height (H.264 with yuv420p needs both)."""
+    pad_y, pad_x = image.shape[0] % 2, image.shape[1] % 2
+    return np.pad(image, ((0, pad_y), (0, pad_x), (0, 0))) if pad_y or pad_x else image
+
+
+def write_preview(sample: Path, out: Path, scale: int = 0, tail: int = 5, max_tracks: int = 256,
+                  with_rgb: bool = False) -> int:
+    """Write the video; returns the number of frames written."""
+    import imageio.v2 as imageio
+
+    suffix = out.suffix.lower()
+    if suffix not in (".mp4", ".gif"):
+        raise InputError(f"preview output '{out}' must end in .mp4 or .gif")
+    with open_sample(sample) as h5:
+        fps = float(h5.attrs["fps"])
+        scale = scale or max(1, 256 // min(int(h5.attrs["height"]), int(h5.attrs["width"])))
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_name(f".{out.stem}.tmp{suffix}")
+        options = {"fps": fps, "macro_block_size": 1, "quality": 8} if suffix == ".mp4" else \
+            {"duration": 1.0 / fps, "loop": 0}
+        count = 0
+        with imageio.get_writer(tmp, **options) as writer:
+            for frame in preview_frames(h5, scale, tail, max_tracks, with_rgb):
+                writer.append_data(frame)
+                count += 1
+    tmp.replace(out)
+    return count
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("sample", help="a sample file (DATASET/samples/sample_XXXXXX.h5)")
+    parser.add_argument("--out", required=True, help="output .mp4 or .gif")
+    parser.add_argument("--rgb", action="store_true", help="show the RGB frames side by side")
+    parser.add_argument("--scale", type=int, default=0, help="integer upscaling (0: at least 256 px)")
+    parser.add_argument("--tail", type=int, default=5, help="frames of track history drawn")
+    parser.add_argument("--max-tracks", type=int, default=256)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.scale < 0 or args.tail < 0 or args.max_tracks < 0:
+        raise InputError("--scale, --tail and --max-tracks must be >= 0")
+    count = write_preview(Path(args.sample), Path(args.out), args.scale, args.tail, args.max_tracks, args.rgb)
+    print(f"wrote {args.out} ({count} frames)")
+    return 0

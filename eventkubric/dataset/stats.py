@@ -1,0 +1,106 @@
+"""Dataset statistics: events per sample, event rate over time, track visibility, objects per scene.
+
+Printed as a summary and saved as PNG plots (matplotlib, no display needed).
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from eventkubric.dataset.sample import list_samples, open_sample
+from eventkubric.errors import DatasetError
+
+
+@dataclass
+class SampleStats:
+    name: str
+    events: int
+    rate_per_ms: np.ndarray  # events in each millisecond
+    visibility: float  # fraction of (track, frame) pairs visible
+    objects: int
+    dynamic: int
+
+
+def sample_stats(path: Path) -> SampleStats:
+    with open_sample(path) as h5:
+        ms_to_idx = h5["events/ms_to_idx"][:].astype(np.int64)
+        count = h5["events/t"].shape[0]
+        rate = np.diff(np.append(ms_to_idx, count))
+        visible = h5["tracks/visible"][:]
+        dynamic = h5["objects/is_dynamic"][:]
+        return SampleStats(path.stem, count, rate, float(visible.mean()) if visible.size else 0.0,
+                           len(dynamic), int(dynamic.sum()))
+
+
+def summary(stats: list[SampleStats]) -> str:
+    def row(label: str, values: np.ndarray, fmt: str) -> str:
+        return (f"{label:<28} mean {values.mean():{fmt}}  min {values.min():{fmt}}  "
+                f"max {values.max():{fmt}}")
+
+    events = np.array([s.events for s in stats], dtype=float)
+    peak = np.array([s.rate_per_ms.max(initial=0) * 1000 for s in stats], dtype=float)
+    return "\n".join([
+        f"samples: {len(stats)}",
+        row("events per sample", events, ".0f"),
+        row("peak event rate (ev/s)", peak, ".3g"),
+        row("track visibility ratio", np.array([s.visibility for s in stats]), ".3f"),
+        row("objects per scene", np.array([s.objects for s in stats], dtype=float), ".1f"),
+        row("dynamic objects per scene", np.array([s.dynamic for s in stats], dtype=float), ".1f"),
+    ])
+
+
+def plot(stats: list[SampleStats], out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    figures = {
+        "events_per_sample.png": ("events per sample", "samples",
+                                  lambda ax: ax.hist([s.events for s in stats], bins=20)),
+        "visibility_ratio.png": ("visible fraction of track points", "samples",
+                                 lambda ax: ax.hist([s.visibility for s in stats], bins=20, range=(0, 1))),
+        "object_counts.png": ("objects per scene (static + dynamic)", "samples",
+                              lambda ax: ax.hist([s.objects for s in stats],
+                                                 bins=np.arange(max(s.objects for s in stats) + 2) - 0.5)),
+    }
+    for name, (xlabel, ylabel, draw) in figures.items():
+        fig, ax = plt.subplots(figsize=(5, 3.5))
+        draw(ax)
+        ax.set_xlabel(xlabel), ax.set_ylabel(ylabel)
+        fig.tight_layout(), fig.savefig(out / name, dpi=100), plt.close(fig)
+        written.append(out / name)
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    longest = max(len(s.rate_per_ms) for s in stats)
+    rates = np.full((len(stats), longest), np.nan)
+    for i, s in enumerate(stats):
+        rates[i, :len(s.rate_per_ms)] = s.rate_per_ms * 1000
+        ax.plot(rates[i], color="0.7", lw=0.5)
+    ax.plot(np.nanmean(rates, axis=0), color="C0", lw=1.5, label="mean")
+    ax.set_xlabel("time (ms)"), ax.set_ylabel("event rate (events/s)"), ax.legend()
+    fig.tight_layout(), fig.savefig(out / "event_rate.png", dpi=100), plt.close(fig)
+    written.append(out / "event_rate.png")
+    return written
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("dataset", help="dataset folder made by eventkubric-gen")
+    parser.add_argument("--out", default=None, help="folder for the PNG plots (default DATASET/stats)")
+
+
+def run(args: argparse.Namespace) -> int:
+    root = Path(args.dataset)
+    paths = list(list_samples(root).values())
+    if not paths:
+        raise DatasetError(f"no sample files under '{root}/samples'; generate some with eventkubric-gen")
+    stats = [sample_stats(p) for p in paths]
+    print(summary(stats))
+    for path in plot(stats, Path(args.out) if args.out else root / "stats"):
+        print(f"wrote {path}")
+    return 0
