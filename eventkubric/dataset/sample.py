@@ -118,13 +118,13 @@ def pack(work: h5py.File, target: str | Path, drop: Iterable[str], attrs: dict[s
         for key, value in attrs.items():
             out.attrs[key] = value
         out.attrs["stored_bytes"] = json.dumps(stored_bytes(out), sort_keys=True)
-        out.flush()
-    with open(target, "rb") as handle:
-        os.fsync(handle.fileno())
 
 
 def publish(packed: str | Path, root: str | Path, index: int) -> Path:
-    """Atomically move a packed file to its final name (same file system: work/ is inside the dataset)."""
+    """Flush a packed file to disk and atomically move it to its final name (work/ is inside the dataset,
+    so this is a rename on one file system)."""
+    with open(packed, "rb") as handle:
+        os.fsync(handle.fileno())
     final = sample_path(root, index)
     os.replace(packed, final)
     return final
