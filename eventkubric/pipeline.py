@@ -102,13 +102,15 @@ def _differences(old: dict, new: dict, prefix: str = "") -> list[str]:
 
 def check_existing(root: Path, cfg: Config, num_samples: int, overwrite: bool) -> None:
     """Refuse a folder holding something else, or a dataset made with different settings."""
-    if not root.exists() or overwrite:
+    if not root.exists():
         return
-    manifest = read_manifest(root)
-    if manifest is None:
+    if not (root / MANIFEST).exists():
         if any(root.iterdir()):
             raise DatasetError(f"'{root}' is not empty and holds no {MANIFEST}; choose an empty or new --out")
         return
+    if overwrite:
+        return
+    manifest = read_manifest(root)
     wanted = json.loads(json.dumps(identity(cfg, num_samples)))
     stored = {key: manifest.get(key) for key in wanted}
     diff = _differences(stored, wanted)

@@ -1,0 +1,52 @@
+"""Packing (dropping unkept annotations by copying), atomic publishing, event lookup via ms_to_idx."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import h5py
+import numpy as np
+
+from eventkubric.dataset.checks import check_sample
+from eventkubric.dataset.sample import event_range, list_samples, pack, publish, sample_index, sample_path
+
+
+def test_pack_drops_unkept_annotations_and_copies_the_rest_exactly(synthetic_sample, tmp_path):
+    target = tmp_path / "packed.h5"
+    with h5py.File(synthetic_sample, "r") as work:
+        cfg = json.loads(work.attrs["config"])
+        cfg["output"]["annotations"] = ["depth", "segmentation"]
+        drop = [f"frames/{n}" for n in ("radiance", "normals", "object_coordinates", "forward_flow",
+                                        "backward_flow")]
+        pack(work, target, drop, {"config": json.dumps(cfg), "split": "val"})
+        with h5py.File(target, "r") as out:
+            assert sorted(out["frames"]) == ["depth", "rgb", "segmentation", "timestamps"]
+            for key in ("frames/depth", "frames/rgb", "events/t", "tracks/points", "objects/asset_id"):
+                np.testing.assert_array_equal(out[key][:], work[key][:])
+                assert out[key].compression_opts == work[key].compression_opts
+            assert out.attrs["split"] == "val" and out.attrs["fps"] == work.attrs["fps"]
+            sizes = json.loads(out.attrs["stored_bytes"])
+            assert set(sizes) == {"events", "frames", "tracks", "camera", "objects"}
+            assert 0 < sizes["frames"] < target.stat().st_size
+    assert target.stat().st_size < synthetic_sample.stat().st_size
+    assert check_sample(target).ok
+
+
+def test_publish_is_a_rename_into_samples(synthetic_sample, tmp_path):
+    root = tmp_path / "ds"
+    (root / "samples").mkdir(parents=True)
+    inode = os.stat(synthetic_sample).st_ino
+    final = publish(synthetic_sample, root, 12)
+    assert final == sample_path(root, 12) and os.stat(final).st_ino == inode
+    assert not synthetic_sample.exists()
+    (root / "samples" / ".sample_000013.h5.tmp").write_text("partial")
+    assert list(list_samples(root)) == [12] and sample_index("sample_000012.h5") == 12
+
+
+def test_event_range_matches_a_linear_scan(synthetic_sample):
+    with h5py.File(synthetic_sample, "r") as h5:
+        t = h5["events/t"][:]
+        for start, stop in [(0, 10), (0, 20834), (10417, 31250), (20000, 90000), (200000, 300000), (5, 5)]:
+            expected = (int(np.sum(t < start)), int(np.sum(t < stop)))
+            assert event_range(h5, start, stop) == expected, (start, stop)
