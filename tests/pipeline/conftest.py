@@ -1,0 +1,95 @@
+"""End-to-end fixtures: run the real eventkubric-gen (all stages) on the smoke preset in subprocesses."""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import h5py
+import hdf5plugin  # noqa: F401
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+STAGE_FUNCTIONS = {
+    "eventkubric.scene": ("sample_scene", "simulate"),
+    "eventkubric.render": ("render_sample",),
+    "eventkubric.upsample": ("upsample_frames",),
+    "eventkubric.events": ("sample_thresholds", "write_events"),
+    "eventkubric.tracks": ("compute_tracks", "write_tracks"),
+}
+
+
+def missing_stages() -> list[str]:
+    missing = []
+    for module_name, names in STAGE_FUNCTIONS.items():
+        try:
+            module = importlib.import_module(module_name)
+        except ImportError:
+            missing += [f"{module_name}.{n}" for n in names]
+            continue
+        missing += [f"{module_name}.{n}" for n in names if not hasattr(module, n)]
+    return missing
+
+
+@pytest.fixture(scope="session")
+def stages():
+    """Skip (only) when a stage function the pipeline sequences has not landed on this branch."""
+    missing = missing_stages()
+    if missing:
+        pytest.skip(f"stage functions not on this branch yet: {', '.join(missing)}")
+
+
+def gen_command(out: Path, n: int, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "eventkubric", "gen", "--num-samples", str(n), "--out", str(out),
+            "--preset", "smoke", "--no-progress", *extra]
+
+
+def gen_env() -> dict[str, str]:
+    return dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]),
+                OMP_NUM_THREADS="1")
+
+
+def run_gen(out: Path, n: int, *extra: str, check: bool = True) -> subprocess.CompletedProcess:
+    result = subprocess.run(gen_command(out, n, *extra), env=gen_env(), capture_output=True, text=True,
+                            cwd=REPO, timeout=600)
+    if check:
+        assert result.returncode == 0, result.stderr[-3000:]
+    return result
+
+
+def run_cli(*argv: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "eventkubric", *argv], env=gen_env(), capture_output=True,
+                          text=True, cwd=REPO, timeout=600)
+
+
+def content_hashes(root: Path) -> dict[str, str]:
+    """SHA-256 of each sample's events and tracks (what 'the same sample' means for training)."""
+    out = {}
+    for path in sorted((root / "samples").glob("sample_*.h5")):
+        digest = hashlib.sha256()
+        with h5py.File(path, "r") as h5:
+            for key in ("events/x", "events/y", "events/t", "events/p", "tracks/points", "tracks/visible",
+                        "tracks/queries"):
+                digest.update(h5[key][:].tobytes())
+        out[path.name] = digest.hexdigest()
+    return out
+
+
+@pytest.fixture(scope="session")
+def smoke_dataset(stages, tmp_path_factory):
+    """3 smoke samples made by 2 worker processes: shared by the read-only end-to-end checks."""
+    root = tmp_path_factory.mktemp("e2e") / "smoke"
+    run_gen(root, 3, "--workers", "2")
+    return root
+
+
+@pytest.fixture(scope="session")
+def gen(stages):
+    """The helpers above, as a fixture (test modules cannot import conftest under importlib mode)."""
+    from types import SimpleNamespace
+
+    return SimpleNamespace(run=run_gen, cli=run_cli, command=gen_command, env=gen_env, hashes=content_hashes)
