@@ -18,7 +18,7 @@ from typing import Callable, Iterable
 
 from eventkubric.errors import DatasetError
 from eventkubric.pipeline_task import (SampleJob, SampleOutcome, apply_worker_environment, generate_sample,
-                                       record_failure, worker_environment)
+                                       record_failure)
 
 OnOutcome = Callable[[SampleOutcome], None]
 
@@ -133,8 +133,9 @@ def run_ray(jobs: Iterable[SampleJob], address: str | None, threads: int, max_re
     ray = import_ray()
     started_here = not ray.is_initialized()
     if started_here:
+        # No runtime_env: it costs seconds per worker; the task sets its own thread counts (render, torch).
         ray.init(address=address, include_dashboard=False, log_to_driver=False,
-                 runtime_env={"env_vars": worker_environment(threads)})
+                 logging_level=logging.WARNING)
     task = ray.remote(num_cpus=threads, max_retries=0)(generate_sample)
     pending = {task.remote(job): job for job in jobs}
     try:

@@ -204,10 +204,7 @@ def record_failure(root: Path, index: int, errors: list[str]) -> None:
     write_json_atomic(path, {"index": index, "attempts": len(errors), "errors": errors})
 
 
-def worker_environment(threads: int) -> dict[str, str]:
-    """Thread-count variables for a worker process, set before numpy/torch/bpy are imported."""
-    return {name: str(threads) for name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")}
-
-
 def apply_worker_environment(threads: int) -> None:
-    os.environ.update(worker_environment(threads))
+    """Thread counts for a fresh worker process, set before numpy/torch/bpy are imported."""
+    os.environ.update({name: str(threads) for name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS",
+                                                       "OPENBLAS_NUM_THREADS")})

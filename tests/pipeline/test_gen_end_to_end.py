@@ -23,10 +23,12 @@ def test_smoke_three_samples_two_workers_validate(smoke_dataset, gen):
     assert result.returncode == 0, result.stdout
     assert "PASS: 3/3 samples pass, 0 dataset problems" in result.stdout
     manifest = json.loads((smoke_dataset / "dataset.json").read_text())
-    listed = [n for s in ("train", "val", "test") for n in (smoke_dataset / "splits" / f"{s}.txt").read_text().split()]
+    listed = [name for split in ("train", "val", "test")
+              for name in (smoke_dataset / "splits" / f"{split}.txt").read_text().split()]
     assert sorted(listed) == [f"sample_{i:06d}.h5" for i in range(3)]
     assert manifest["status"] == "complete" and manifest["counts"]["samples"] == 3
-    assert not (smoke_dataset / "work").exists() and (smoke_dataset / "gen.log").read_text().count(": done") == 3
+    assert not (smoke_dataset / "work").exists()
+    assert (smoke_dataset / "gen.log").read_text().count(": done") == 3
     for name in listed:
         with h5py.File(smoke_dataset / "samples" / name, "r") as h5:
             timings = json.loads(h5.attrs["timings"])
