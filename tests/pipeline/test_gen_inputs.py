@@ -123,3 +123,12 @@ def test_retry_seeds_are_the_dataset_seed_then_a_per_sample_sequence():
     seeds = {(i, a): attempt_seed(7, i, a) for i in range(50) for a in range(1, 4)}
     assert len(set(seeds.values())) == len(seeds)
     assert attempt_seed(7, 3, 2) == seeds[(3, 2)] and all(s >= 0 for s in seeds.values())
+
+
+def test_thread_count_and_config_name_do_not_make_another_dataset():
+    from eventkubric.dataset.manifest import identity
+
+    a, b = load_config("smoke"), load_config("smoke", overrides=["render.threads=3"])
+    b.name = "my_copy_of_smoke"
+    assert identity(a, 3) == identity(b, 3) != identity(a, 4)
+    assert identity(a, 3) != identity(load_config("smoke", overrides=["render.samples=8"]), 3)
