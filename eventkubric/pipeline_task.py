@@ -26,7 +26,7 @@ from eventkubric import __version__
 from eventkubric.config import ANNOTATIONS, Config, config_from_dict
 from eventkubric.dataset.h5io import FORMAT_VERSION
 from eventkubric.dataset.manifest import failure_path
-from eventkubric.dataset.sample import WORK_DIR, pack, publish, sample_name, sample_path, write_json_atomic
+from eventkubric.dataset.sample import STAGE_LOG, WORK_DIR, pack, publish, sample_name, sample_path, write_json_atomic
 from eventkubric.errors import EventKubricError, RenderError, SampleError, SimulationError
 from eventkubric.seeding import stage_rng
 
@@ -94,6 +94,23 @@ class TimedIterator:
             return next(self.iterator)
         finally:
             self.seconds += time.perf_counter() - start
+
+
+@contextmanager
+def stage_output_to(path: Path) -> Iterator[None]:
+    """Send what stages print at the file-descriptor level (Blender writes lines per frame from C) to a
+    log file, so the progress bar and the user's terminal stay readable."""
+    sys.stdout.flush(), sys.stderr.flush()
+    saved = os.dup(1), os.dup(2)
+    target = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+    try:
+        os.dup2(target, 1), os.dup2(target, 2)
+        yield
+    finally:
+        sys.stdout.flush(), sys.stderr.flush()
+        os.dup2(saved[0], 1), os.dup2(saved[1], 2)
+        for fd in (target, *saved):
+            os.close(fd)
 
 
 def _set_threads(threads: int) -> None:
@@ -175,8 +192,9 @@ def generate_sample(job: SampleJob) -> SampleOutcome:
             work.mkdir(parents=True)
             outcome.attempts += 1
             try:
-                packed, outcome.timings = build_sample(cfg, job.config, job.index, seed, attempt, job.split,
-                                                       work)
+                with stage_output_to(root / STAGE_LOG):
+                    packed, outcome.timings = build_sample(cfg, job.config, job.index, seed, attempt,
+                                                           job.split, work)
             except RETRYABLE as exc:
                 outcome.errors.append(f"attempt {attempt} (seed {seed}): {_describe(exc)}")
                 continue

@@ -23,6 +23,7 @@ FAILED_DIR = "failed"
 SPLITS_DIR = "splits"
 MANIFEST = "dataset.json"
 LOG_FILE = "gen.log"
+STAGE_LOG = "stages.log"  # what the stages themselves print (Blender, warnings)
 SUFFIX = ".h5"
 
 

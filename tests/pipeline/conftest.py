@@ -31,7 +31,8 @@ def missing_stages() -> list[str]:
         except ImportError:
             missing += [f"{module_name}.{n}" for n in names]
             continue
-        missing += [f"{module_name}.{n}" for n in names if not hasattr(module, n)]
+        exported = set(getattr(module, "__all__", ())) | set(vars(module))  # no lazy import of Blender here
+        missing += [f"{module_name}.{n}" for n in names if n not in exported]
     return missing
 
 
@@ -41,6 +42,11 @@ def stages():
     missing = missing_stages()
     if missing:
         pytest.skip(f"stage functions not on this branch yet: {', '.join(missing)}")
+
+
+# Smaller than smoke for the fault-injection tests, whose cost is mostly process start-up and kill rounds.
+FAST = ["--set", "upsample.interpolator=linear", "--set", "render.width=32", "--set", "render.height=32",
+        "--set", "render.num_frames=4", "--set", "render.samples=1", "--set", "tracks.num_tracks=16"]
 
 
 def gen_command(out: Path, n: int, *extra: str) -> list[str]:
@@ -92,4 +98,5 @@ def gen(stages):
     """The helpers above, as a fixture (test modules cannot import conftest under importlib mode)."""
     from types import SimpleNamespace
 
-    return SimpleNamespace(run=run_gen, cli=run_cli, command=gen_command, env=gen_env, hashes=content_hashes)
+    return SimpleNamespace(run=run_gen, cli=run_cli, command=gen_command, env=gen_env, hashes=content_hashes,
+                           fast=FAST)

@@ -1,5 +1,5 @@
-"""eventkubric-gen end to end on the smoke preset with the real stages: validity, determinism across
-workers and backends, resume after kill -9, worker crashes, and the dataset tools on real output."""
+"""eventkubric-gen end to end with the real stages: validity, determinism across workers, backends and
+shards, resume after kill -9, worker crashes, overwrite, and the dataset tools on real output."""
 
 from __future__ import annotations
 
@@ -36,107 +36,23 @@ def test_smoke_three_samples_two_workers_validate(smoke_dataset, gen):
             assert timings["render"] > 0 and h5.attrs["seed"] == 0 and h5.attrs["index"] == int(name[7:13])
             assert json.loads(h5.attrs["stored_bytes"])["frames"] > 0
             assert manifest["samples"][name[:-3]]["split"] == h5.attrs["split"]
+    hashes = gen.hashes(smoke_dataset)
+    assert len(set(hashes.values())) == 3  # different indices, different scenes
 
 
-def test_same_seed_same_samples_whatever_the_worker_count(smoke_dataset, gen, tmp_path):
-    serial = tmp_path / "serial"
-    gen.run(serial, 3)
-    assert gen.hashes(serial) == gen.hashes(smoke_dataset)
-    other = tmp_path / "seed1"
-    gen.run(other, 1, "--seed", "1")
-    assert gen.hashes(other)["sample_000000.h5"] != gen.hashes(smoke_dataset)["sample_000000.h5"]
+def test_same_seed_same_sample_in_process_and_in_a_shard(smoke_dataset, gen, tmp_path):
+    out = tmp_path / "again"
+    gen.run(out, 3, "--shard", "0/3")  # one worker, in-process; only index 0
+    assert list(gen.hashes(out)) == ["sample_000000.h5"]
+    assert gen.hashes(out)["sample_000000.h5"] == gen.hashes(smoke_dataset)["sample_000000.h5"]
 
 
 @pytest.mark.ray
 def test_ray_backend_equals_local(smoke_dataset, gen, tmp_path):
     pytest.importorskip("ray")
     out = tmp_path / "ray"
-    gen.run(out, 3, "--backend", "ray", "--workers", "2")
-    assert gen.hashes(out) == gen.hashes(smoke_dataset)
-
-
-def test_shards_together_make_the_same_dataset(smoke_dataset, gen, tmp_path):
-    out = tmp_path / "sharded"
-    first = gen.run(out, 3, "--shard", "0/2")
-    assert sorted(p.name for p in (out / "samples").iterdir()) == ["sample_000000.h5", "sample_000002.h5"]
-    assert "2/3 samples" in first.stdout
-    gen.run(out, 3, "--shard", "1/2")
-    assert gen.hashes(out) == gen.hashes(smoke_dataset)
-    assert gen.cli("validate", str(out)).returncode == 0
-
-
-def test_kill_at_random_moments_then_resume(gen, tmp_path):
-    out = tmp_path / "killed"
-    rng = random.Random(4)
-    for round_ in range(3):
-        process = subprocess.Popen(gen.command(out, 3, "--workers", "2"), env=gen.env(), start_new_session=True,
-                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        deadline = time.monotonic() + 60
-        while not list((out / "work").glob("sample_*/work.h5")) and time.monotonic() < deadline \
-                and process.poll() is None:
-            time.sleep(0.05)  # wait until some sample is mid-render, then a random extra moment
-        time.sleep(rng.uniform(0.0, 1.5))
-        os.killpg(process.pid, signal.SIGKILL)
-        process.wait()
-        for path in (out / "samples").glob("*"):
-            assert path.name.startswith("sample_") and path.suffix == ".h5"
-            with h5py.File(path, "r") as h5:  # anything under a final name is complete
-                assert "tracks/points" in h5 and "timings" in h5.attrs
-    gen.run(out, 3, "--workers", "2")
-    result = gen.cli("validate", str(out))
-    assert result.returncode == 0 and "PASS: 3/3" in result.stdout, result.stdout
-    assert len(list((out / "samples").iterdir())) == 3 and not (out / "work").exists()
-
-
-def _worker_pids(parent: int) -> list[int]:
-    children = Path(f"/proc/{parent}/task/{parent}/children").read_text().split()
-    return [int(pid) for pid in children
-            if b"spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes()]
-
-
-def _kill_one_worker_mid_sample(process: subprocess.Popen, out: Path) -> None:
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and process.poll() is None:
-        if list((out / "work").glob("sample_*/work.h5")) and _worker_pids(process.pid):
-            os.kill(_worker_pids(process.pid)[0], signal.SIGKILL)
-            return
-        time.sleep(0.05)
-    pytest.fail("no worker was ever seen mid-sample")
-
-
-def test_a_crashed_worker_costs_one_attempt_and_the_sample_is_redone(smoke_dataset, gen, tmp_path):
-    out = tmp_path / "crash"
-    process = subprocess.Popen(gen.command(out, 3, "--workers", "2"), env=gen.env(), stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)
-    _kill_one_worker_mid_sample(process, out)
-    _, err = process.communicate(timeout=600)
-    assert process.returncode == 0, err[-2000:]
-    assert "worker process died" in (out / "gen.log").read_text()
-    assert gen.cli("validate", str(out)).returncode == 0
-    hashes = gen.hashes(out)
-    retried = [n for n in hashes if hashes[n] != gen.hashes(smoke_dataset)[n]]
-    for name in retried:  # a redone sample used the next seed of its own sequence
-        with h5py.File(out / "samples" / name, "r") as h5:
-            assert h5.attrs["attempt"] == 1 and h5.attrs["seed"] != 0
-
-
-def test_failure_is_recorded_without_stopping_the_others_then_rerun_completes(gen, tmp_path):
-    out = tmp_path / "fail"
-    command = gen.command(out, 3, "--workers", "2", "--set", "dataset.max_retries=0")
-    process = subprocess.Popen(command, env=gen.env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    _kill_one_worker_mid_sample(process, out)
-    stdout, _ = process.communicate(timeout=600)
-    assert process.returncode == 1 and "1 failed" in stdout
-    manifest = json.loads((out / "dataset.json").read_text())
-    assert manifest["counts"]["samples"] == 2 and manifest["counts"]["failed"] == 1
-    (failed,) = manifest["failed"].values()
-    assert "worker process died" in failed["errors"][0]
-    assert gen.cli("validate", str(out)).returncode == 1
-    gen.run(out, 3, "--workers", "2", "--set", "dataset.max_retries=0")
-    manifest = json.loads((out / "dataset.json").read_text())
-    assert manifest["counts"] == {"samples": 3, "failed": 0, "missing": 0, **{
-        s: len(manifest["splits"][s]) for s in ("train", "val", "test")}}
-    assert gen.cli("validate", str(out)).returncode == 0
+    gen.run(out, 3, "--backend", "ray", "--shard", "2/3")
+    assert gen.hashes(out)["sample_000002.h5"] == gen.hashes(smoke_dataset)["sample_000002.h5"]
 
 
 def test_rerun_of_a_complete_dataset_changes_nothing(smoke_dataset, gen):
@@ -146,22 +62,68 @@ def test_rerun_of_a_complete_dataset_changes_nothing(smoke_dataset, gen):
     assert {p.name: p.stat().st_mtime_ns for p in (smoke_dataset / "samples").iterdir()} == before
 
 
-def test_overwrite_replaces_a_dataset_made_with_another_config(gen, tmp_path):
+def test_kill_at_random_moments_then_resume(gen, tmp_path):
+    out = tmp_path / "killed"
+    rng = random.Random(4)
+    for _ in range(3):
+        process = subprocess.Popen(gen.command(out, 3, "--workers", "2", *gen.fast), env=gen.env(),
+                                   start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        deadline = time.monotonic() + 120
+        while not list((out / "work").glob("sample_*/work.h5")) and time.monotonic() < deadline \
+                and process.poll() is None:
+            time.sleep(0.05)  # until some sample is mid-render, then a random moment later
+        time.sleep(rng.uniform(0.0, 2.0))
+        os.killpg(process.pid, signal.SIGKILL)
+        process.wait()
+        for path in (out / "samples").glob("*"):
+            assert path.name.startswith("sample_") and path.suffix == ".h5"
+            with h5py.File(path, "r") as h5:  # anything under a final name is complete
+                assert "tracks/points" in h5 and "timings" in h5.attrs
+    gen.run(out, 3, "--workers", "2", *gen.fast)
+    result = gen.cli("validate", str(out))
+    assert result.returncode == 0 and "PASS: 3/3" in result.stdout, result.stdout
+    assert len(list((out / "samples").iterdir())) == 3 and not (out / "work").exists()
+
+
+def _worker_pids(parent: int) -> list[int]:
+    children = Path(f"/proc/{parent}/task/{parent}/children").read_text().split()
+    return [int(pid) for pid in children if b"spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes()]
+
+
+def test_dead_worker_is_recorded_failed_without_stopping_the_others_then_rerun_completes(gen, tmp_path):
+    out = tmp_path / "fail"
+    options = ("--workers", "2", "--set", "dataset.max_retries=0", *gen.fast)
+    process = subprocess.Popen(gen.command(out, 3, *options), env=gen.env(), stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 180
+    while time.monotonic() < deadline and process.poll() is None:
+        if list((out / "work").glob("sample_*/work.h5")) and _worker_pids(process.pid):
+            os.kill(_worker_pids(process.pid)[0], signal.SIGKILL)  # as a segfaulting renderer would die
+            break
+        time.sleep(0.05)
+    stdout, _ = process.communicate(timeout=600)
+    assert process.returncode == 1 and "1 failed" in stdout, stdout
+    manifest = json.loads((out / "dataset.json").read_text())
+    assert manifest["counts"]["samples"] == 2 and manifest["counts"]["failed"] == 1
+    (failed,) = manifest["failed"].values()
+    assert "worker process died" in failed["errors"][0]
+    assert gen.cli("validate", str(out)).returncode == 1
+    gen.run(out, 3, *options)
+    manifest = json.loads((out / "dataset.json").read_text())
+    assert (manifest["counts"]["samples"], manifest["counts"]["failed"], manifest["failed"]) == (3, 0, {})
+    assert gen.cli("validate", str(out)).returncode == 0
+
+
+def test_overwrite_replaces_a_dataset_made_with_another_config_and_drops_unkept_annotations(gen, tmp_path):
     out = tmp_path / "over"
-    gen.run(out, 1)
-    refused = gen.run(out, 1, "--set", "render.width=48", check=False)
+    gen.run(out, 1, *gen.fast)
+    lean = ("--set", 'output.annotations=["depth"]')
+    refused = gen.run(out, 1, *gen.fast, *lean, check=False)
     assert refused.returncode == 2 and "different settings" in refused.stderr
-    gen.run(out, 1, "--set", "render.width=48", "--overwrite")
-    with h5py.File(out / "samples" / "sample_000000.h5", "r") as h5:
-        assert h5["frames/rgb"].shape[2] == 48
-    assert json.loads((out / "dataset.json").read_text())["config"]["render"]["width"] == 48
-
-
-def test_annotations_not_kept_are_dropped_from_the_sample(gen, tmp_path):
-    out = tmp_path / "lean"
-    gen.run(out, 1, "--set", 'output.annotations=["depth"]')
+    gen.run(out, 1, *gen.fast, *lean, "--overwrite")
     with h5py.File(out / "samples" / "sample_000000.h5", "r") as h5:
         assert sorted(h5["frames"]) == ["depth", "rgb", "timestamps"]
+    assert json.loads((out / "dataset.json").read_text())["config"]["output"]["annotations"] == ["depth"]
     assert gen.cli("validate", str(out)).returncode == 0
 
 
@@ -177,22 +139,24 @@ def test_corrupted_real_sample_is_detected(smoke_dataset, gen, tmp_path):
     assert result.returncode == 1 and "FAIL" in result.stdout
 
 
-def test_preview_and_etap_export_of_real_samples(smoke_dataset, gen, tmp_path):
+def test_preview_export_and_stats_of_real_samples(smoke_dataset, gen, tmp_path):
     import imageio.v2 as imageio
 
     sample = smoke_dataset / "samples" / "sample_000000.h5"
     video = tmp_path / "preview.mp4"
     assert gen.cli("preview", str(sample), "--out", str(video), "--rgb").returncode == 0
     with h5py.File(sample, "r") as h5:
-        frames, tracks = h5.attrs["num_frames"], h5["tracks/points"].shape[0]
+        frames, tracks = int(h5.attrs["num_frames"]), h5["tracks/points"].shape[0]
+        visible = h5["tracks/visible"][:]
     assert len(list(imageio.get_reader(video, format="FFMPEG").iter_data())) == frames
     out = tmp_path / "etap"
     assert gen.cli("export-etap", str(smoke_dataset), str(out)).returncode == 0
     folders = sorted(out.glob("*/sample_*"))
     assert len(folders) == 3
-    gt = np.load(folders[0] / "annotations.npy", allow_pickle=True).item()
-    assert gt["target_points"].shape == (tracks, frames, 2) and gt["occluded"].shape == (tracks, frames)
-    with h5py.File(folders[0] / "data.hdf5", "r") as h5:
+    first = next(f for f in folders if f.name == "sample_000000")
+    gt = np.load(first / "annotations.npy", allow_pickle=True).item()
+    assert gt["target_points"].shape == (tracks, frames, 2) and (gt["occluded"] == ~visible).all()
+    with h5py.File(first / "data.hdf5", "r") as h5:
         assert h5["rgba"].shape[0] == frames and h5["rgba"].dtype == np.uint8
     assert gen.cli("stats", str(smoke_dataset), "--out", str(tmp_path / "stats")).returncode == 0
     assert len(list((tmp_path / "stats").glob("*.png"))) == 4

@@ -12,7 +12,6 @@ import pytest
 from eventkubric.cli import gen_main
 from eventkubric.config import load_config
 from eventkubric.dataset.manifest import write_manifest
-from eventkubric.pipeline_task import attempt_seed
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -116,13 +115,6 @@ def test_console_entry_point_exit_status(tmp_path):
                             env=env, capture_output=True, text=True, cwd=REPO)
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert result.stderr.strip().splitlines() == ["eventkubric: error: --num-samples must be >= 1, got 0"]
-
-
-def test_retry_seeds_are_the_dataset_seed_then_a_per_sample_sequence():
-    assert attempt_seed(7, 3, 0) == 7
-    seeds = {(i, a): attempt_seed(7, i, a) for i in range(50) for a in range(1, 4)}
-    assert len(set(seeds.values())) == len(seeds)
-    assert attempt_seed(7, 3, 2) == seeds[(3, 2)] and all(s >= 0 for s in seeds.values())
 
 
 def test_thread_count_and_config_name_do_not_make_another_dataset():

@@ -1,0 +1,22 @@
+"""Retry bookkeeping: the seed of each attempt, and what a dead worker process costs its sample."""
+
+from __future__ import annotations
+
+from eventkubric.backends import _crashed
+from eventkubric.pipeline_task import SampleJob, attempt_seed
+
+
+def test_retry_seeds_are_the_dataset_seed_then_a_per_sample_sequence():
+    assert attempt_seed(7, 3, 0) == 7
+    seeds = {(i, a): attempt_seed(7, i, a) for i in range(50) for a in range(1, 4)}
+    assert len(set(seeds.values())) == len(seeds)
+    assert attempt_seed(7, 3, 2) == seeds[(3, 2)] and all(s >= 0 for s in seeds.values())
+
+
+def test_a_dead_worker_costs_its_sample_one_attempt(tmp_path):
+    job = SampleJob(str(tmp_path), 4, {}, "train", 1)
+    retry, outcome = _crashed(job, max_retries=1, reason="signal 9")
+    assert outcome is None and retry.first_attempt == 1 and retry.index == 4
+    again, outcome = _crashed(retry, max_retries=1, reason="signal 9")
+    assert again is None and outcome.status == "failed" and "worker process died" in outcome.errors[0]
+    assert (tmp_path / "failed" / "sample_000004.json").is_file()
