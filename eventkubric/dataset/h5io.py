@@ -15,10 +15,12 @@ FORMAT_VERSION = 1
 
 
 def compression(level: int = 5) -> dict[str, Any]:
-    """h5py dataset keyword arguments for Blosc/zstd with byte shuffle (level 0: uncompressed)."""
+    """h5py dataset keyword arguments for Blosc/zstd with byte shuffle (level 0: uncompressed), plus a
+    Fletcher-32 checksum per chunk: Blosc does not notice every damaged byte inside a chunk, the checksum
+    makes reading (and so `eventkubric validate`) fail on them."""
     if level <= 0:
-        return {}
-    return dict(hdf5plugin.Blosc(cname="zstd", clevel=level, shuffle=hdf5plugin.Blosc.SHUFFLE))
+        return {"fletcher32": True}
+    return {**hdf5plugin.Blosc(cname="zstd", clevel=level, shuffle=hdf5plugin.Blosc.SHUFFLE), "fletcher32": True}
 
 
 def frame_dataset(group: h5py.Group, name: str, num_frames: int, frame_shape: tuple[int, ...],

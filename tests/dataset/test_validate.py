@@ -85,15 +85,19 @@ def test_corruption_is_detected(synthetic_dataset, capsys, kind):
     assert "sample_000002.h5" in out and "FAIL" in out and "3/4 samples pass" in out
 
 
-def test_flipped_bytes_in_a_compressed_chunk_are_detected(synthetic_dataset):
+@pytest.mark.parametrize("key", ["frames/rgb", "frames/depth", "events/t"])
+@pytest.mark.parametrize("where", [0.1, 0.5, 0.9])
+def test_damaged_bytes_inside_a_compressed_chunk_are_detected(synthetic_dataset, key, where):
     path = sample_path(synthetic_dataset, 1)
     with h5py.File(path) as h5:
-        info = h5["frames/rgb"].id.get_chunk_info(3)
+        info = h5[key].id.get_chunk_info(0 if key.startswith("events") else 3)
     with open(path, "r+b") as handle:
-        handle.seek(info.byte_offset + 8)
-        handle.write(bytes(range(64)))
+        handle.seek(info.byte_offset + int(info.size * where))
+        original = handle.read(4)
+        handle.seek(-4, os.SEEK_CUR)
+        handle.write(bytes(b ^ 0x5A for b in original))
     report = check_sample(path)
-    assert not report.ok and "unreadable" in report.problems[0]
+    assert not report.ok and "unreadable" in report.problems[0], report.problems
 
 
 def test_truncated_file_is_detected(synthetic_dataset):
