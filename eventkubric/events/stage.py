@@ -1,0 +1,48 @@
+"""Stage 5 entry point: the upsampler's (t_us, linear radiance) stream -> the `events/` group of a sample."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import h5py
+import numpy as np
+
+from eventkubric.config import EventsConfig
+from eventkubric.errors import InputError
+from eventkubric.events.esim import EventSimulator
+from eventkubric.events.eventfile import EventWriter
+from eventkubric.events.sensor import linear_to_log
+
+
+def simulator_from_config(events_cfg: EventsConfig, c_pos: float, c_neg: float,
+                          rng: np.random.Generator | None) -> EventSimulator:
+    """An EventSimulator with the config's refractory period, noise models and device."""
+    return EventSimulator(c_pos, c_neg, events_cfg.refractory_us,
+                          threshold_mismatch_sigma=events_cfg.threshold_mismatch_sigma,
+                          leak_rate_hz=events_cfg.leak_rate_hz,
+                          shot_noise_rate_hz=events_cfg.shot_noise_rate_hz,
+                          lowpass_cutoff_hz=events_cfg.lowpass_cutoff_hz, rng=rng, device=events_cfg.device)
+
+
+def write_events(frames_iter: Iterable[tuple[int, np.ndarray]], h5file: h5py.File, events_cfg: EventsConfig,
+                 c_pos: float, c_neg: float, rng: np.random.Generator,
+                 compression_level: int = 5) -> int:
+    """Simulate events frame by frame and write `events/` plus the threshold attrs; returns the count.
+
+    Events go to the file as they come (bounded memory); if anything fails, the partial `events` group is
+    removed so the file never holds a truncated stream.
+    """
+    simulator = simulator_from_config(events_cfg, c_pos, c_neg, rng)
+    writer = EventWriter(h5file, compression_level=compression_level)
+    try:
+        for t_us, radiance in frames_iter:
+            writer.append(simulator.feed(t_us, linear_to_log(radiance, events_cfg.log_eps)))
+        if simulator.t_us is None:
+            raise InputError("the frame stream was empty; the event stage needs at least one frame")
+        count = writer.close(t_end_us=simulator.t_us)
+    except BaseException:
+        del h5file[writer.group.name]
+        raise
+    h5file.attrs["contrast_threshold_pos"] = simulator.c_pos
+    h5file.attrs["contrast_threshold_neg"] = simulator.c_neg
+    return count
