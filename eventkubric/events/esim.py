@@ -115,7 +115,8 @@ class EventSimulator:
 
     # -- state --------------------------------------------------------------------------------------
     def _as_signal(self, log_frame) -> torch.Tensor:
-        frame = torch.as_tensor(log_frame)
+        frame = torch.as_tensor(log_frame) if isinstance(log_frame, torch.Tensor) else \
+            torch.from_numpy(np.array(log_frame, dtype=np.float64))  # a copy: callers may reuse buffers
         if frame.ndim != 2:
             raise InputError(f"log frames must be 2-D [H, W], got shape {tuple(frame.shape)}")
         if self.shape is not None and tuple(frame.shape) != self.shape:
@@ -124,7 +125,7 @@ class EventSimulator:
         if max(frame.shape) > MAX_SIDE or min(frame.shape) < 1:
             raise InputError(f"frame shape {tuple(frame.shape)} is outside 1..{MAX_SIDE} pixels per side")
         self.shape = tuple(int(side) for side in frame.shape)
-        frame = frame.to(device=self.device, dtype=torch.float64).reshape(-1)
+        frame = frame.to(device=self.device, dtype=torch.float64, copy=True).reshape(-1)
         if not bool(torch.isfinite(frame).all()):
             raise InputError("log frame holds NaN or infinite values; intensities must be finite and >= 0 "
                              "(use linear_to_log with eps > 0)")
