@@ -107,9 +107,9 @@ class EventReader:
         group = handle["events"] if "events" in handle else handle
         missing = [name for name in (*FIELDS, "ms_to_idx") if name not in group]
         if missing:
+            message = f"'{handle.filename}' has no events/{missing[0]}; it is not a complete event file"
             self.close()
-            raise SampleError(f"'{group.file.filename}' has no events/{missing[0]}; it is not a complete "
-                              f"event file")
+            raise SampleError(message)
         self.group = group
         self.ms_to_idx = group["ms_to_idx"][()].astype(np.int64)
         self._t = group["t"]
