@@ -8,8 +8,9 @@ interval all come after those of the previous one. Within an interval events are
 by raster pixel index (y * W + x), then by crossing order. A refractory period drops an event that comes
 less than `refractory_us` after the pixel's last emitted event, but the reference still advances.
 
-All per-pixel work is torch tensor arithmetic (CPU or CUDA); Python loops only run over frames and, with
-a refractory period, over the crossing rank within one interval (a handful), never over pixels.
+All per-pixel work is whole-array arithmetic (numpy on CPU, torch on CUDA: see backend.py); Python loops
+run over frames and, with a refractory period, over the crossing rank within one interval (a handful),
+never over pixels.
 """
 
 from __future__ import annotations
@@ -20,8 +21,9 @@ from collections.abc import Iterable
 import numpy as np
 import torch
 
-from eventkubric.errors import ConfigError, InputError
+from eventkubric.errors import InputError
 from eventkubric.events import noise
+from eventkubric.events.backend import select_backend
 from eventkubric.events.eventarray import EVENT_DTYPE, empty_events, make_events
 from eventkubric.events.sensor import check_threshold, threshold_map
 
@@ -29,22 +31,10 @@ from eventkubric.events.sensor import check_threshold, threshold_map
 # k thresholds from the reference fires k events instead of k-1 depending on the last bit.
 CROSSING_TOLERANCE = 1e-9
 MAX_SIDE = np.iinfo(np.uint16).max + 1  # x and y are stored as u2
-
-
-def resolve_device(name: str | torch.device | None) -> torch.device:
-    """'auto' -> CUDA when present, else CPU; 'gpu' demands CUDA; torch device strings pass through."""
-    if isinstance(name, torch.device):
-        return name
-    if name in (None, "auto"):
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    if name == "gpu":
-        if not torch.cuda.is_available():
-            raise ConfigError("events.device is 'gpu' but torch sees no CUDA device; use 'auto' or 'cpu'")
-        return torch.device("cuda")
-    try:
-        return torch.device(name)
-    except RuntimeError:
-        raise ConfigError(f"events.device '{name}' is not a device; use 'auto', 'cpu' or 'gpu'") from None
+# Pixels are first screened against trigger levels a little inside reference +- C, kept in the signal's
+# own dtype (float32 from linear_to_log) and rounded towards the reference, so the dense per-frame work is
+# two compares on 4-byte values; only pixels past a trigger level get the exact float64 arithmetic.
+TRIGGER_MARGIN = 1e-3
 
 
 def _check_rate(name: str, value: float) -> float:
@@ -65,8 +55,9 @@ def _timestamp(t_us) -> int:
 class EventSimulator:
     """Feed (t_us, log frame [H, W]) pairs one at a time; each call returns the events of that interval.
 
-    Memory is a few per-pixel float64 arrays, whatever the number of frames. The same frames give the same
-    events whether fed here or through `simulate_events`, and (with the same seeded `rng`) the same noise.
+    Memory is a few per-pixel arrays, whatever the number of frames. The same frames give the same events
+    whether fed here or through `simulate_events`, and (with the same seeded `rng`) the same noise.
+    `device`: 'cpu' (numpy), 'gpu' (torch CUDA), 'auto' (CUDA when present) or a torch.device.
     """
 
     def __init__(self, c_pos: float, c_neg: float, refractory_us: int = 0, *,
@@ -87,7 +78,7 @@ class EventSimulator:
         if noisy and rng is None:
             raise InputError("sensor noise options need a seeded numpy Generator; pass rng=stage_rng(...)")
         self.rng = rng
-        self.device = resolve_device(device)
+        self.xp = select_backend(device)
         self.shape: tuple[int, int] | None = None
         self.t_us: int | None = None
 
@@ -114,42 +105,50 @@ class EventSimulator:
         return make_events(pixels % width, pixels // width, times, polarity)
 
     # -- state --------------------------------------------------------------------------------------
-    def _as_signal(self, log_frame) -> torch.Tensor:
-        frame = torch.as_tensor(log_frame) if isinstance(log_frame, torch.Tensor) else \
-            torch.from_numpy(np.array(log_frame, dtype=np.float64))  # a copy: callers may reuse buffers
-        if frame.ndim != 2:
-            raise InputError(f"log frames must be 2-D [H, W], got shape {tuple(frame.shape)}")
-        if self.shape is not None and tuple(frame.shape) != self.shape:
-            raise InputError(f"frame shape changed mid-stream from {self.shape} to {tuple(frame.shape)}; "
+    def _as_signal(self, log_frame):
+        if not isinstance(log_frame, torch.Tensor):
+            log_frame = np.asarray(log_frame)
+        shape = tuple(int(side) for side in log_frame.shape)
+        if len(shape) != 2:
+            raise InputError(f"log frames must be 2-D [H, W], got shape {shape}")
+        if self.shape is not None and shape != self.shape:
+            raise InputError(f"frame shape changed mid-stream from {self.shape} to {shape}; "
                              f"every frame of a sample must have the same size")
-        if max(frame.shape) > MAX_SIDE or min(frame.shape) < 1:
-            raise InputError(f"frame shape {tuple(frame.shape)} is outside 1..{MAX_SIDE} pixels per side")
-        self.shape = tuple(int(side) for side in frame.shape)
-        frame = frame.to(device=self.device, dtype=torch.float64, copy=True).reshape(-1)
-        if not bool(torch.isfinite(frame).all()):
+        if max(shape) > MAX_SIDE or min(shape) < 1:
+            raise InputError(f"frame shape {shape} is outside 1..{MAX_SIDE} pixels per side")
+        self.shape = shape
+        dtype = "float64" if str(log_frame.dtype).endswith("float64") else "float32"
+        frame = self.xp.frame(log_frame, dtype)
+        if not self.xp.all_finite(frame):
             raise InputError("log frame holds NaN or infinite values; intensities must be finite and >= 0 "
                              "(use linear_to_log with eps > 0)")
         return frame
 
-    def _start(self, t_us: int, frame: torch.Tensor) -> None:
-        """First frame: per-pixel thresholds, filters and reference levels."""
-        self._size = frame.numel()
-        as_tensor = lambda a: torch.as_tensor(a, dtype=torch.float64, device=self.device)  # noqa: E731
-        self._c_pos = as_tensor(threshold_map(self.rng, self.c_pos, self.mismatch_sigma, self._size))
-        self._c_neg = as_tensor(threshold_map(self.rng, self.c_neg, self.mismatch_sigma, self._size))
-        self._lowpass = (noise.LowPass(self.lowpass_cutoff_hz, t_us, frame)
+    def _start(self, t_us: int, frame) -> None:
+        """First frame: per-pixel thresholds, filters, reference and trigger levels."""
+        xp = self.xp
+        self._size = self.shape[0] * self.shape[1]
+        self._c_pos = xp.from_numpy(threshold_map(self.rng, self.c_pos, self.mismatch_sigma, self._size))
+        self._c_neg = xp.from_numpy(threshold_map(self.rng, self.c_neg, self.mismatch_sigma, self._size))
+        self._lowpass = (noise.LowPass(xp, self.lowpass_cutoff_hz, t_us, xp.cast(frame, "float64"))
                          if self.lowpass_cutoff_hz else None)
         signal = self._signal(t_us, frame)
-        self._reference = signal.clone()
+        self._reference = xp.cast(signal, "float64")
         if self.leak_rate_hz:
-            self._reference -= as_tensor(noise.leak_phase(self.rng, self._size)) * self._c_pos
+            self._reference = self._reference - xp.from_numpy(noise.leak_phase(self.rng, self._size)) * \
+                self._c_pos
+        self._upper, self._lower = self._trigger_levels(self._reference, self._c_pos, self._c_neg,
+                                                        xp.dtype_name(signal))
         self._previous = signal
-        self._last_event = torch.full((self._size,), torch.iinfo(torch.int64).min // 2, dtype=torch.int64,
-                                      device=self.device) if self.refractory_us else None
+        self._last_event = (xp.full(self._size, np.iinfo(np.int64).min // 2, "int64")
+                            if self.refractory_us else None)
         self.t_us = t_us
 
-    def _signal(self, t_us: int, frame: torch.Tensor) -> torch.Tensor:
+    def _signal(self, t_us: int, frame):
         """The log signal the comparator sees: low-passed, then against a leaking reference."""
+        if self._lowpass is None and not self.leak_rate_hz:
+            return frame
+        frame = self.xp.cast(frame, "float64")
         if self._lowpass is not None and self.t_us is not None:
             frame = self._lowpass.step(t_us, frame)
         if self.leak_rate_hz:
@@ -157,49 +156,69 @@ class EventSimulator:
         return frame
 
     # -- events -------------------------------------------------------------------------------------
-    def _crossings(self, signal: torch.Tensor, t1: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _trigger_levels(self, reference, c_pos, c_neg, dtype: str):
+        """Levels in `dtype` that every crossing signal reaches: rounded towards the reference."""
+        xp = self.xp
+        upper = reference + c_pos * (1.0 - TRIGGER_MARGIN)
+        lower = reference - c_neg * (1.0 - TRIGGER_MARGIN)
+        if dtype == "float64":
+            return upper, lower
+        upper_low, lower_high = xp.cast(upper, dtype), xp.cast(lower, dtype)
+        upper_low = xp.where(xp.cast(upper_low, "float64") > upper, xp.toward(upper_low, -np.inf), upper_low)
+        lower_high = xp.where(xp.cast(lower_high, "float64") < lower, xp.toward(lower_high, np.inf),
+                              lower_high)
+        return upper_low, lower_high
+
+    def _crossings(self, signal, t1: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Threshold crossings in (self.t_us, t1] as numpy (pixel, t, polarity), pixel-major order."""
-        diff = signal - self._reference
+        xp = self.xp
+        none = np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0, np.int8)
+        candidates = xp.flatnonzero((signal >= self._upper) | (signal <= self._lower))
+        if len(candidates) == 0:
+            return none
+        diff = xp.cast(signal[candidates], "float64") - self._reference[candidates]
         rising = diff >= 0
-        threshold = torch.where(rising, self._c_pos, self._c_neg)
-        counts = torch.floor(diff.abs() / threshold + CROSSING_TOLERANCE)
-        pixels = torch.nonzero(counts).squeeze(1)
-        if pixels.numel() == 0:
-            return np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0, np.int8)
-        counts = counts[pixels].to(torch.int64)
-        step = torch.where(rising[pixels], threshold[pixels], -threshold[pixels])
+        threshold = xp.where(rising, self._c_pos[candidates], self._c_neg[candidates])
+        counts = xp.floor(xp.abs(diff) / threshold + CROSSING_TOLERANCE)
+        fired = xp.flatnonzero(counts)
+        if len(fired) == 0:
+            return none
+        pixels, counts = candidates[fired], xp.cast(counts[fired], "int64")
+        step = xp.where(rising[fired], threshold[fired], -threshold[fired])
         start_level = self._reference[pixels]
         self._reference[pixels] = start_level + counts * step
+        self._upper[pixels], self._lower[pixels] = self._trigger_levels(
+            self._reference[pixels], self._c_pos[pixels], self._c_neg[pixels], xp.dtype_name(signal))
 
-        first = torch.cumsum(counts, 0) - counts  # index of each pixel's first event
-        total = int(counts.sum())
-        rank = torch.arange(1, total + 1, device=self.device) - torch.repeat_interleave(first, counts)
-        event_pixel = torch.repeat_interleave(pixels, counts)
-        event_step = torch.repeat_interleave(step, counts)
-        level = torch.repeat_interleave(start_level, counts) + rank * event_step
-        before, after = self._previous[event_pixel], signal[event_pixel]
-        span = after - before
-        fraction = torch.where(span != 0, (level - before) / torch.where(span != 0, span, 1.0), 1.0)
+        first = xp.cumsum(counts) - counts  # index of each pixel's first event
+        rank = xp.arange(1, int(counts.sum()) + 1) - xp.repeat(first, counts)
+        event_pixel = xp.repeat(pixels, counts)
+        event_step = xp.repeat(step, counts)
+        level = xp.repeat(start_level, counts) + rank * event_step
+        before = xp.cast(self._previous[event_pixel], "float64")
+        span = xp.cast(signal[event_pixel], "float64") - before
+        moved = span != 0
+        fraction = xp.where(moved, (level - before) / xp.where(moved, span, 1.0), 1.0)
         t0 = self.t_us
-        exact = t0 + fraction.clamp(0.0, 1.0) * float(t1 - t0)
-        times = torch.round(exact).to(torch.int64).clamp(t0 + 1, t1)
-        polarity = torch.where(event_step > 0, 1, -1).to(torch.int8)
+        exact = t0 + xp.clip(fraction, 0.0, 1.0) * float(t1 - t0)
+        times = xp.clip(xp.cast(xp.rint(exact), "int64"), t0 + 1, t1)
         if self.refractory_us:
             keep = self._refractory(pixels, counts, first, times)
-            event_pixel, times, polarity = event_pixel[keep], times[keep], polarity[keep]
-        return event_pixel.cpu().numpy(), times.cpu().numpy(), polarity.cpu().numpy()
+            event_pixel, times, event_step = event_pixel[keep], times[keep], event_step[keep]
+        polarity = np.where(xp.numpy(event_step) > 0, 1, -1).astype(np.int8)
+        return xp.numpy(event_pixel), xp.numpy(times), polarity
 
-    def _refractory(self, pixels: torch.Tensor, counts: torch.Tensor, first: torch.Tensor,
-                    times: torch.Tensor) -> torch.Tensor:
+    def _refractory(self, pixels, counts, first, times):
         """Mask of events at least refractory_us after their pixel's previous emitted event."""
-        keep = torch.empty_like(times, dtype=torch.bool)
+        xp = self.xp
+        keep = times >= 0  # every entry is overwritten below
         last = self._last_event[pixels]
         for rank in range(int(counts.max())):  # crossing rank inside the interval, not pixels
-            live = counts > rank
+            live = xp.flatnonzero(counts > rank)
             index = first[live] + rank
             emitted = times[index] - last[live] >= self.refractory_us
             keep[index] = emitted
-            last[live] = torch.where(emitted, times[index], last[live])
+            last[live] = xp.where(emitted, times[index], last[live])
         self._last_event[pixels] = last
         return keep
 

@@ -15,30 +15,32 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import torch
+
+from eventkubric.events.backend import Backend
 
 
 class LowPass:
     """First-order low-pass of the per-pixel log signal, exact for piecewise-linear input."""
 
-    def __init__(self, cutoff_hz: float, t_us: int, first: torch.Tensor):
+    def __init__(self, xp: Backend, cutoff_hz: float, t_us: int, first):
+        self.xp = xp
         self.tau_us = 1e6 / (2.0 * math.pi * cutoff_hz)
         self.t_us = t_us
-        self.input = first.clone()
-        self.state = first.clone()
+        self.input = xp.copy(first)
+        self.state = xp.copy(first)
 
-    def step(self, t_us: int, value: torch.Tensor) -> torch.Tensor:
+    def step(self, t_us: int, value):
         """Advance to t_us where the input is `value` (linear in between) and return the filtered signal."""
         h = (t_us - self.t_us) / self.tau_us
         decay = math.exp(-h)
         lag = -math.expm1(-h) / h  # how much of this interval's input change the output still lags
         self.state = value + (self.state - self.input) * decay - (value - self.input) * lag
-        self.input = value.clone()
+        self.input = self.xp.copy(value)
         self.t_us = t_us
         return self.state
 
 
-def leak_signal(signal: torch.Tensor, t_us: int, rate_hz: float, c_pos: torch.Tensor) -> torch.Tensor:
+def leak_signal(signal, t_us: int, rate_hz: float, c_pos):
     """The log signal as seen against a reference that leaks down by rate_hz thresholds per second."""
     return signal + c_pos * (rate_hz * t_us * 1e-6)
 

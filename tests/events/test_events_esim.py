@@ -169,3 +169,26 @@ def test_a_reused_frame_buffer_does_not_corrupt_the_state():
         buffer[...] = frame
         parts.append(simulator.feed(i * 100, buffer))
     assert np.array_equal(np.concatenate(parts), expected)
+
+
+@pytest.mark.parametrize("refractory_us", [0, 400])
+def test_torch_backend_matches_numpy_backend(refractory_us):
+    rng = np.random.default_rng(12)
+    frames = np.cumsum(rng.normal(0.0, 0.25, size=(16, 9, 7)), axis=0).astype(np.float32)
+    times = np.cumsum(rng.integers(1, 2000, size=16))
+    options = dict(threshold_mismatch_sigma=0.02, leak_rate_hz=4.0, shot_noise_rate_hz=30.0,
+                   lowpass_cutoff_hz=150.0)
+    for noise_options in ({}, options):
+        runs = [simulate_events(frames, times, 0.21, 0.26, refractory_us, rng=np.random.default_rng(1),
+                                device=device, **noise_options)
+                for device in ("cpu", torch.device("cpu"))]
+        assert len(runs[0]) > 100 and np.array_equal(runs[0], runs[1])
+
+
+def test_float64_and_float32_frames_both_match_the_reference(reference_esim, as_tuples):
+    rng = np.random.default_rng(4)
+    frames = np.cumsum(rng.normal(0.0, 0.3, size=(10, 3, 4)), axis=0)
+    times = np.arange(10) * 1000
+    for dtype in (np.float64, np.float32):
+        cast = frames.astype(dtype)
+        assert as_tuples(simulate_events(cast, times, 0.2, 0.3)) == reference_esim(cast, times, 0.2, 0.3)
