@@ -56,9 +56,6 @@ class NumpyBackend:
     def arange(self, start: int, stop: int) -> np.ndarray:
         return np.arange(start, stop, dtype=np.int64)
 
-    def toward(self, x: np.ndarray, direction: float) -> np.ndarray:
-        return np.nextafter(x, np.asarray(direction, dtype=x.dtype))
-
     def synchronize(self) -> None:
         return None
 
@@ -117,9 +114,6 @@ class TorchBackend:
 
     def arange(self, start: int, stop: int) -> torch.Tensor:
         return torch.arange(start, stop, dtype=torch.int64, device=self.device)
-
-    def toward(self, x: torch.Tensor, direction: float) -> torch.Tensor:
-        return torch.nextafter(x, torch.full_like(x, direction))
 
     def synchronize(self) -> None:
         if self.device.type == "cuda":

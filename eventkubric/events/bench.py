@@ -85,15 +85,24 @@ def _time_simulator(frames: np.ndarray, times: np.ndarray, device: str | torch.d
     return time.perf_counter() - start, events
 
 
-def _simulator_figures(frames: np.ndarray, times: np.ndarray) -> dict:
+def _time_numpy_loop(frames: np.ndarray, times: np.ndarray) -> tuple[float, np.ndarray]:
+    start = time.perf_counter()
+    events = numpy_esim(frames, times, C_POS, C_NEG)
+    return time.perf_counter() - start, events
+
+
+def _simulator_figures(frames: np.ndarray, times: np.ndarray, repeats: int) -> tuple[dict, np.ndarray]:
+    """Best of `repeats` interleaved runs of each, so both see the same load on a shared machine."""
     updates = frames[0].size * (len(frames) - 1)
     _time_simulator(frames[:3], times[:3], "cpu")  # warm-up (first-call overheads)
-    baseline_s = time.perf_counter()
-    reference = numpy_esim(frames, times, C_POS, C_NEG)
-    baseline_s = time.perf_counter() - baseline_s
-    seconds, events = _time_simulator(frames, times, "cpu")
+    baseline_s = seconds = np.inf
+    for _ in range(repeats):
+        elapsed, reference = _time_numpy_loop(frames, times)
+        baseline_s = min(baseline_s, elapsed)
+        elapsed, events = _time_simulator(frames, times, "cpu")
+        seconds = min(seconds, elapsed)
     result = {
-        "frames": len(frames), "height": frames.shape[1], "width": frames.shape[2],
+        "frames": len(frames), "repeats": repeats, "height": frames.shape[1], "width": frames.shape[2],
         "events": len(events), "events_per_pixel_update": len(events) / updates,
         "sim_cpu_s": seconds, "sim_cpu_pixel_updates_per_s": updates / seconds,
         "sim_cpu_events_per_s": len(events) / seconds,
@@ -144,7 +153,7 @@ def _file_figures(events: np.ndarray, frames: np.ndarray, times: np.ndarray, fol
 def run_benchmark(quick: bool = False) -> dict:
     """Simulator vs numpy-loop throughput and event-file write/read throughput at 512 x 512."""
     frames, times = moving_texture(16 if quick else 96)
-    result, events = _simulator_figures(frames, times)
+    result, events = _simulator_figures(frames, times, repeats=2 if quick else 3)
     with tempfile.TemporaryDirectory() as folder:
         result.update(_file_figures(events, frames, times, folder))
     result["quick"] = quick

@@ -99,7 +99,7 @@ class EventSimulator:
             pixels, times, polarity = (np.concatenate(pair) for pair in zip((pixels, times, polarity), shot))
         self._previous = signal
         self.t_us = t_us
-        order = np.lexsort((pixels, times))  # stable: same pixel and time keep crossing order
+        order = _time_pixel_order(pixels, times, self.t_us, t_us, self._size)
         pixels, times, polarity = pixels[order], times[order], polarity[order]
         width = self.shape[1]
         return make_events(pixels % width, pixels // width, times, polarity)
@@ -157,17 +157,19 @@ class EventSimulator:
 
     # -- events -------------------------------------------------------------------------------------
     def _trigger_levels(self, reference, c_pos, c_neg, dtype: str):
-        """Levels in `dtype` that every crossing signal reaches: rounded towards the reference."""
-        xp = self.xp
+        """Levels in `dtype` that every crossing signal reaches, i.e. never beyond reference +- C.
+
+        For float32, each level is first pulled towards the reference by 2^-22 of its magnitude (four
+        float32 half-ulps), so rounding it to float32 can only land nearer the reference.
+        """
         upper = reference + c_pos * (1.0 - TRIGGER_MARGIN)
         lower = reference - c_neg * (1.0 - TRIGGER_MARGIN)
         if dtype == "float64":
             return upper, lower
-        upper_low, lower_high = xp.cast(upper, dtype), xp.cast(lower, dtype)
-        upper_low = xp.where(xp.cast(upper_low, "float64") > upper, xp.toward(upper_low, -np.inf), upper_low)
-        lower_high = xp.where(xp.cast(lower_high, "float64") < lower, xp.toward(lower_high, np.inf),
-                              lower_high)
-        return upper_low, lower_high
+        pull = 2.0 ** -22
+        upper = upper - self.xp.abs(upper) * pull
+        lower = lower + self.xp.abs(lower) * pull
+        return self.xp.cast(upper, dtype), self.xp.cast(lower, dtype)
 
     def _crossings(self, signal, t1: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Threshold crossings in (self.t_us, t1] as numpy (pixel, t, polarity), pixel-major order."""
@@ -221,6 +223,13 @@ class EventSimulator:
             last[live] = xp.where(emitted, times[index], last[live])
         self._last_event[pixels] = last
         return keep
+
+
+def _time_pixel_order(pixels: np.ndarray, times: np.ndarray, t0: int, t1: int, size: int) -> np.ndarray:
+    """Stable order by (t, pixel): events of one pixel at one time keep their crossing order."""
+    if (t1 - t0) * size < 2 ** 62:  # one int64 key sorts faster than lexsort's two passes
+        return np.argsort((times - t0) * size + pixels, kind="stable")
+    return np.lexsort((pixels, times))
 
 
 def simulate_events(log_frames: np.ndarray | torch.Tensor, timestamps_us: Iterable[int], c_pos: float,

@@ -192,3 +192,20 @@ def test_float64_and_float32_frames_both_match_the_reference(reference_esim, as_
     for dtype in (np.float64, np.float32):
         cast = frames.astype(dtype)
         assert as_tuples(simulate_events(cast, times, 0.2, 0.3)) == reference_esim(cast, times, 0.2, 0.3)
+
+
+def test_float32_frames_right_at_a_threshold_are_not_missed(reference_esim, as_tuples):
+    # Second frame one float32 ulp either side of reference +- C, over a wide range of log levels:
+    # the float32 screening must not drop any pixel the exact float64 test fires.
+    rng = np.random.default_rng(6)
+    start = rng.uniform(-7.0, 9.0, size=(40, 50)).astype(np.float32)
+    c_pos, c_neg = 0.23, 0.17
+    sign = np.where(rng.random(start.shape) < 0.5, 1.0, -1.0)
+    target = (start.astype(np.float64) + np.where(sign > 0, c_pos, -c_neg)).astype(np.float32)
+    nudge = rng.integers(-1, 2, size=start.shape)
+    second = np.where(nudge > 0, np.nextafter(target, np.float32(np.inf)),
+                      np.where(nudge < 0, np.nextafter(target, np.float32(-np.inf)), target))
+    frames = np.stack([start, second.astype(np.float32)])
+    events = simulate_events(frames, [0, 1000], c_pos, c_neg)
+    expected = reference_esim(frames, [0, 1000], c_pos, c_neg)
+    assert len(expected) > 500 and as_tuples(events) == expected

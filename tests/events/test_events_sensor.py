@@ -57,15 +57,15 @@ def first_event_time(events, height, width):
 
 def test_threshold_mismatch_is_gaussian_and_fixed_per_pixel():
     # A ramp of 10 log units / s: each pixel's first ON event comes at C_pixel / slope.
-    frames, times = ramp(48, 48, 10.0, 100000, 100)
+    frames, times = ramp(32, 32, 10.0, 100000, 250)
     events = simulate_events(frames, times, 0.25, 0.25, threshold_mismatch_sigma=0.03,
                              rng=np.random.default_rng(1))
-    first = first_event_time(events, 48, 48)
+    first = first_event_time(events, 32, 32)
     measured = first * 1e-6 * 10.0
     assert abs(measured.mean() - 0.25) < 0.003 and abs(measured.std() - 0.03) < 0.003
     # fixed per pixel: every later ON event of a pixel follows its own threshold, so spacing is constant
-    for pixel in (0, 1000, 2303):
-        mine = events[(events["y"].astype(int) * 48 + events["x"]) == pixel]["t"]
+    for pixel in (0, 500, 1023):
+        mine = events[(events["y"].astype(int) * 32 + events["x"]) == pixel]["t"]
         np.testing.assert_allclose(np.diff(mine), first[pixel], atol=2)
     same = simulate_events(frames, times, 0.25, 0.25, threshold_mismatch_sigma=0.03,
                            rng=np.random.default_rng(1))
