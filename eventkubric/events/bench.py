@@ -120,15 +120,23 @@ def _simulator_figures(frames: np.ndarray, times: np.ndarray, repeats: int) -> t
     return result, events
 
 
-def _file_figures(events: np.ndarray, frames: np.ndarray, times: np.ndarray, folder: str) -> dict:
-    path = os.path.join(folder, "events.h5")
+def _write_figures(events: np.ndarray, num_batches: int, t_end: int, path: str, level: int) -> dict:
     start = time.perf_counter()
     with h5py.File(path, "w") as handle:
-        writer = EventWriter(handle)
-        for part in np.array_split(events, len(frames)):  # one batch per frame, as in the pipeline
+        writer = EventWriter(handle, compression_level=level)
+        for part in np.array_split(events, num_batches):  # one batch per frame, as in the pipeline
             writer.append(part)
-        writer.close(int(times[-1]))
-    write_s = time.perf_counter() - start
+        writer.close(t_end)
+    seconds = time.perf_counter() - start
+    return {f"write_level{level}_events_per_s": len(events) / seconds,
+            f"write_level{level}_raw_mb_per_s": events.nbytes / seconds / 1e6,
+            f"write_level{level}_stored_bytes_per_event": os.path.getsize(path) / max(len(events), 1)}
+
+
+def _file_figures(events: np.ndarray, frames: np.ndarray, times: np.ndarray, folder: str) -> dict:
+    path = os.path.join(folder, "events.h5")
+    figures = _write_figures(events, len(frames), int(times[-1]), path, level=5)
+    figures.update(_write_figures(events, len(frames), int(times[-1]), path, EventsConfig().compression_level))
     rng = np.random.default_rng(0)
     starts = rng.integers(0, int(times[-1]), 200)
     start = time.perf_counter()
@@ -142,12 +150,9 @@ def _file_figures(events: np.ndarray, frames: np.ndarray, times: np.ndarray, fol
         count = write_events(zip(times.tolist(), radiance), handle, EventsConfig(device="cpu"),
                              C_POS, C_NEG, np.random.default_rng(0))
     stage_s = time.perf_counter() - start
-    return {
-        "write_events_per_s": len(events) / write_s, "write_raw_mb_per_s": events.nbytes / write_s / 1e6,
-        "stored_bytes_per_event": os.path.getsize(path) / max(len(events), 1),
-        "read_1ms_windows_per_s": len(starts) / read_s, "read_events_in_windows": int(read),
-        "write_events_stage_frames_per_s": len(frames) / stage_s, "write_events_stage_events": count,
-    }
+    figures.update(read_1ms_windows_per_s=len(starts) / read_s, read_events_in_windows=int(read),
+                   write_events_stage_frames_per_s=len(frames) / stage_s, write_events_stage_events=count)
+    return figures
 
 
 def run_benchmark(quick: bool = False) -> dict:

@@ -25,15 +25,14 @@ def simulator_from_config(events_cfg: EventsConfig, c_pos: float, c_neg: float,
 
 
 def write_events(frames_iter: Iterable[tuple[int, np.ndarray]], h5file: h5py.File, events_cfg: EventsConfig,
-                 c_pos: float, c_neg: float, rng: np.random.Generator,
-                 compression_level: int = 5) -> int:
+                 c_pos: float, c_neg: float, rng: np.random.Generator) -> int:
     """Simulate events frame by frame and write `events/` plus the threshold attrs; returns the count.
 
     Events go to the file as they come (bounded memory); if anything fails, the partial `events` group is
     removed so the file never holds a truncated stream.
     """
     simulator = simulator_from_config(events_cfg, c_pos, c_neg, rng)
-    writer = EventWriter(h5file, compression_level=compression_level)
+    writer = EventWriter(h5file, compression_level=events_cfg.compression_level)
     try:
         for t_us, radiance in frames_iter:
             writer.append(simulator.feed(t_us, linear_to_log(radiance, events_cfg.log_eps)))
