@@ -8,10 +8,10 @@ from eventkubric.events.bench import moving_texture, numpy_esim, run_benchmark
 
 
 def test_numpy_baseline_matches_the_simulator():
-    frames, times = moving_texture(6, size=40)
-    expected = simulate_events(frames, times, 0.25, 0.25)
+    frames, times = moving_texture(12, size=64)
+    expected = simulate_events(frames, times, 0.05, 0.07)
     assert len(expected) > 200
-    assert np.array_equal(numpy_esim(frames, times, 0.25, 0.25), expected)
+    assert np.array_equal(numpy_esim(frames, times, 0.05, 0.07), expected)
 
 
 @pytest.mark.slow
