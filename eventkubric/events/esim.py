@@ -193,10 +193,14 @@ class EventSimulator:
             self._reference[pixels], self._c_pos[pixels], self._c_neg[pixels], xp.dtype_name(signal))
 
         first = xp.cumsum(counts) - counts  # index of each pixel's first event
-        rank = xp.arange(1, int(counts.sum()) + 1) - xp.repeat(first, counts)
-        event_pixel = xp.repeat(pixels, counts)
-        event_step = xp.repeat(step, counts)
-        level = xp.repeat(start_level, counts) + rank * event_step
+        total = int(counts.sum())
+        if total == len(pixels):  # the usual case at ~1 px of motion per frame: one crossing each
+            event_pixel, event_step, level = pixels, step, self._reference[pixels]
+        else:
+            rank = xp.arange(1, total + 1) - xp.repeat(first, counts)
+            event_pixel = xp.repeat(pixels, counts)
+            event_step = xp.repeat(step, counts)
+            level = xp.repeat(start_level, counts) + rank * event_step
         before = xp.cast(self._previous[event_pixel], "float64")
         span = xp.cast(signal[event_pixel], "float64") - before
         moved = span != 0
