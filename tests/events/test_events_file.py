@@ -123,3 +123,20 @@ def test_write_events_leaves_nothing_behind_on_bad_input(tmp_path):
         with pytest.raises(InputError, match="empty"):
             write_events(iter(()), handle, EventsConfig(), 0.2, 0.2, np.random.default_rng(0))
         assert "events" not in handle
+
+
+def test_events_compression_level_is_validated_and_used(tmp_path):
+    from eventkubric.config import load_config
+    from eventkubric.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="events.compression_level"):
+        load_config("smoke", overrides=["events.compression_level=12"])
+    sizes = {}
+    for level in (0, 1):
+        cfg = load_config("smoke", overrides=[f"events.compression_level={level}"]).events
+        path = tmp_path / f"level{level}.h5"
+        with h5py.File(path, "w") as handle:
+            write_events(moving_square(40), handle, cfg, 0.05, 0.05, np.random.default_rng(0))
+            sizes[level] = handle["events/t"].id.get_storage_size()
+            assert (BLOSC_FILTER_ID in handle["events/t"]._filters) == (level > 0)
+    assert sizes[1] < sizes[0] / 2
