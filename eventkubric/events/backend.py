@@ -79,7 +79,7 @@ class TorchBackend:
         return torch.full((size,), value, dtype=getattr(torch, dtype), device=self.device)
 
     def cast(self, x: torch.Tensor, dtype: str) -> torch.Tensor:
-        return x.to(getattr(torch, dtype))
+        return x.to(getattr(torch, dtype), copy=True)  # always a new array, like numpy's astype
 
     def copy(self, x: torch.Tensor) -> torch.Tensor:
         return x.clone()

@@ -97,10 +97,10 @@ class EventSimulator:
         if self.shot_noise_rate_hz:
             shot = noise.shot_noise(self.rng, self.shot_noise_rate_hz, self._size, self.t_us, t_us)
             pixels, times, polarity = (np.concatenate(pair) for pair in zip((pixels, times, polarity), shot))
-        self._previous = signal
-        self.t_us = t_us
         order = _time_pixel_order(pixels, times, self.t_us, t_us, self._size)
         pixels, times, polarity = pixels[order], times[order], polarity[order]
+        self._previous = signal
+        self.t_us = t_us
         width = self.shape[1]
         return make_events(pixels % width, pixels // width, times, polarity)
 

@@ -171,10 +171,10 @@ def test_a_reused_frame_buffer_does_not_corrupt_the_state():
     assert np.array_equal(np.concatenate(parts), expected)
 
 
-@pytest.mark.parametrize("refractory_us", [0, 400])
-def test_torch_backend_matches_numpy_backend(refractory_us):
+@pytest.mark.parametrize("refractory_us, dtype", [(0, np.float32), (400, np.float32), (0, np.float64)])
+def test_torch_backend_matches_numpy_backend(refractory_us, dtype):
     rng = np.random.default_rng(12)
-    frames = np.cumsum(rng.normal(0.0, 0.25, size=(16, 9, 7)), axis=0).astype(np.float32)
+    frames = np.cumsum(rng.normal(0.0, 0.25, size=(16, 9, 7)), axis=0).astype(dtype)
     times = np.cumsum(rng.integers(1, 2000, size=16))
     options = dict(threshold_mismatch_sigma=0.02, leak_rate_hz=4.0, shot_noise_rate_hz=30.0,
                    lowpass_cutoff_hz=150.0)
