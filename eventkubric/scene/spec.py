@@ -53,6 +53,9 @@ class ObjectSpec:
     position: tuple[float, float, float]  # initial, world
     rotation: tuple[float, float, float, float]  # initial quaternion (w, x, y, z)
     velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)  # initial linear velocity (dynamic only)
+    # inertia tensor diagonal (kg m^2) about the centre of mass in mesh axes at this scale (off-diagonal
+    # terms dropped); None: the physics engine estimates it from the bounding box
+    inertia_diagonal: tuple[float, float, float] | None = None
 
 
 @dataclass

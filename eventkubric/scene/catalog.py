@@ -1,0 +1,92 @@
+"""The asset catalog (assets/catalog.toml) and the list of assets each configured source offers."""
+
+from __future__ import annotations
+
+import functools
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from eventkubric.errors import AssetError
+
+CATALOG_PATH = Path(__file__).resolve().parent.parent.parent / "assets" / "catalog.toml"
+
+
+@dataclass(frozen=True)
+class AssetRef:
+    """Where one asset comes from: a primitive generator (with its parameters) or a mesh file."""
+
+    asset_id: str
+    source: str  # "primitives" | "pybullet" | "user"
+    path: str | None = None  # mesh file, for file-based sources
+    generator: str | None = None  # primitive name, for procedural assets
+
+
+@functools.lru_cache(maxsize=None)
+def load_catalog(path: Path = CATALOG_PATH) -> dict:
+    try:
+        with open(path, "rb") as handle:
+            return tomllib.load(handle)
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise AssetError(f"asset catalog '{path}' cannot be read ({exc}); restore assets/catalog.toml") from None
+
+
+def pybullet_data_dir() -> Path:
+    import pybullet_data
+
+    return Path(pybullet_data.getDataPath())
+
+
+def _primitive_refs(catalog: dict) -> tuple[AssetRef, ...]:
+    return tuple(AssetRef(f"primitive/{name}", "primitives", generator=name) for name in catalog["primitives"])
+
+
+@functools.lru_cache(maxsize=None)
+def _pybullet_refs(pattern: str, named: tuple[tuple[str, str], ...]) -> tuple[AssetRef, ...]:
+    root = pybullet_data_dir()
+    refs = [AssetRef(f"pybullet/{name}", "pybullet", path=str(root / rel)) for name, rel in named]
+    for path in sorted(root.glob(pattern)):
+        refs.append(AssetRef(f"pybullet/random_urdfs/{path.stem}", "pybullet", path=str(path)))
+    return tuple(refs)
+
+
+@functools.lru_cache(maxsize=None)
+def _user_refs(folders: tuple[str, ...], extensions: tuple[str, ...]) -> tuple[AssetRef, ...]:
+    refs = []
+    for folder in folders:
+        root = Path(folder).expanduser()
+        if not root.is_dir():
+            raise AssetError(f"user asset folder '{folder}' does not exist; fix scene.user_asset_dirs")
+        files = sorted(p for p in root.rglob("*") if p.is_file() and p.suffix.lower().lstrip(".") in extensions)
+        if not files:
+            raise AssetError(f"user asset folder '{folder}' holds no {'/'.join(extensions)} meshes; "
+                             "add meshes or drop it from scene.user_asset_dirs")
+        refs += [AssetRef(f"user/{root.name}/{p.relative_to(root).as_posix()}", "user", path=str(p))
+                 for p in files]
+    return tuple(refs)
+
+
+def asset_pool(sources: list[str], user_dirs: list[str]) -> dict[str, tuple[AssetRef, ...]]:
+    """Assets per enabled source, in a fixed order (so sampling by index is reproducible)."""
+    catalog = load_catalog()
+    pool: dict[str, tuple[AssetRef, ...]] = {}
+    for source in sources:
+        if source == "primitives":
+            pool[source] = _primitive_refs(catalog)
+        elif source == "pybullet":
+            section = catalog["pybullet"]
+            pool[source] = _pybullet_refs(section["random_urdfs"], tuple(section["named"].items()))
+        elif source == "user":
+            pool[source] = _user_refs(tuple(user_dirs), tuple(catalog["user"]["extensions"]))
+        else:
+            raise AssetError(f"unknown asset source '{source}'; use primitives, pybullet or user")
+    return pool
+
+
+def find_asset(asset_id: str, sources: list[str], user_dirs: list[str]) -> AssetRef:
+    """The catalog entry of one asset id (e.g. to prepare it outside scene sampling)."""
+    for refs in asset_pool(sources, user_dirs).values():
+        for ref in refs:
+            if ref.asset_id == asset_id:
+                return ref
+    raise AssetError(f"asset '{asset_id}' is not in the enabled sources {sources}; check the id or scene.asset_sources")

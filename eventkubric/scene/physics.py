@@ -1,0 +1,158 @@
+"""Stage 2: rigid-body simulation of a sampled scene with PyBullet (Kubric MOVi-F procedure).
+
+Static objects are placed one by one without overlap, settled (high friction, no bounce), stopped, and
+given their final contact parameters; then the dynamic objects are placed and thrown. Poses are recorded
+for frames -1..T. Each call owns one DIRECT client, so it is safe in worker processes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pybullet
+from pybullet_utils.bullet_client import BulletClient
+
+from eventkubric.config import Config
+from eventkubric.errors import SimulationError
+from eventkubric.scene.camera import camera_poses, intrinsics
+from eventkubric.scene.placement import pose_matrix, position_range, sample_position
+from eventkubric.scene.collision import collision_vertices
+from eventkubric.scene.sampling import spawn_box
+from eventkubric.scene.spec import ObjectSpec, SceneSpec, Trajectories
+from eventkubric.seeding import stage_rng
+
+FLOOR_DEPTH_LIMIT = -1.0  # m; an object centre below this fell through the floor
+
+
+def substeps_per_frame(step_hz: float, fps: float) -> int:
+    """Physics steps per rendered frame; the step is then 1 / (fps * substeps) so frames stay exact."""
+    return max(1, int(round(step_hz / fps)))
+
+
+class _World:
+    """One PyBullet client with the floor; bodies are added in spec order."""
+
+    def __init__(self, cfg: Config, time_step: float):
+        self.client = BulletClient(connection_mode=pybullet.DIRECT)
+        self.physics = cfg.physics
+        c = self.client
+        c.setGravity(0.0, 0.0, cfg.physics.gravity)
+        c.setTimeStep(time_step)
+        c.setPhysicsEngineParameter(deterministicOverlappingPairs=1)
+        floor_shape = c.createCollisionShape(pybullet.GEOM_PLANE)
+        self.floor = c.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=floor_shape)
+        c.changeDynamics(self.floor, -1, lateralFriction=cfg.physics.floor_friction,
+                         restitution=cfg.physics.floor_restitution, contactProcessingThreshold=0.0)
+        self.bodies: list[int] = []
+
+    def add(self, obj: ObjectSpec, friction: float, restitution: float) -> int:
+        c = self.client
+        try:
+            shape = c.createCollisionShape(pybullet.GEOM_MESH, fileName=obj.collision_path,
+                                           meshScale=[obj.scale] * 3)
+        except pybullet.error:
+            raise SimulationError(f"PyBullet cannot load collision shape '{obj.collision_path}' of "
+                                  f"'{obj.asset_id}'; delete the asset cache entry to rebuild it") from None
+        w, x, y, z = obj.rotation
+        body = c.createMultiBody(baseMass=obj.mass, baseCollisionShapeIndex=shape, basePosition=obj.position,
+                                 baseOrientation=[x, y, z, w], useMaximalCoordinates=True)
+        c.changeDynamics(body, -1, lateralFriction=friction, restitution=restitution,
+                         contactProcessingThreshold=0.0)
+        if obj.inertia_diagonal is not None:  # else Bullet's bounding-box estimate
+            c.changeDynamics(body, -1, mass=obj.mass, localInertiaDiagonal=list(obj.inertia_diagonal))
+        self.bodies.append(body)
+        return body
+
+    def overlaps(self, body: int) -> bool:
+        others = [self.floor] + [b for b in self.bodies if b != body]
+        return any(self.client.getClosestPoints(body, other, 0.0) for other in others)
+
+    def place(self, body: int, obj: ObjectSpec, rng: np.random.Generator, cfg: Config) -> np.ndarray:
+        """Resample the position in the object's spawn box until it touches nothing (Kubric: 100 tries)."""
+        orientation = self.client.getBasePositionAndOrientation(body)[1]
+        box = spawn_box(cfg.scene, obj.is_dynamic)
+        low, high = position_range(collision_vertices(obj.collision_path), obj.rotation, *box, obj.scale)
+        position = np.asarray(obj.position, float)
+        for _ in range(cfg.scene.spawn_tries):
+            self.client.resetBasePositionAndOrientation(body, position.tolist(), orientation)
+            if not self.overlaps(body):
+                return position
+            position = np.asarray(sample_position(rng, low, high))
+        raise SimulationError(f"no overlap-free place for object {obj.index} ('{obj.asset_id}') after "
+                              f"{cfg.scene.spawn_tries} tries; raise scene.spawn_tries or use fewer/smaller objects")
+
+    def step(self, count: int) -> None:
+        for _ in range(count):
+            self.client.stepSimulation()
+
+    def check(self, stage: str) -> float:
+        """Fastest body's speed; an explosion (too fast, NaN, fell through the floor) is a SimulationError."""
+        fastest = 0.0
+        for body in self.bodies:
+            linear, angular = self.client.getBaseVelocity(body)
+            position = self.client.getBasePositionAndOrientation(body)[0]
+            speed = float(np.linalg.norm(linear))
+            if not np.isfinite(speed) or not np.all(np.isfinite(position)) or speed > self.physics.max_speed:
+                raise SimulationError(f"physics exploded while {stage} (speed {speed:.1f} m/s > "
+                                      f"physics.max_speed {self.physics.max_speed}); the sample can be retried")
+            if position[2] < FLOOR_DEPTH_LIMIT:
+                raise SimulationError(f"an object fell through the floor while {stage}; the sample can be retried")
+            fastest = max(fastest, speed)
+        return fastest
+
+    def poses(self) -> np.ndarray:
+        out = np.empty((len(self.bodies), 4, 4))
+        for k, body in enumerate(self.bodies):
+            position, (x, y, z, w) = self.client.getBasePositionAndOrientation(body)
+            out[k] = pose_matrix(position, (w, x, y, z))
+        return out
+
+    def close(self) -> None:
+        self.client.disconnect()
+
+
+def _run(world: _World, spec: SceneSpec, cfg: Config, substeps: int) -> tuple[np.ndarray, dict]:
+    rng = stage_rng(spec.seed, spec.index, "simulate")
+    physics = cfg.physics
+    statics = [o for o in spec.objects if not o.is_dynamic]
+    dynamics = [o for o in spec.objects if o.is_dynamic]
+    if [o.index for o in statics + dynamics] != [o.index for o in spec.objects]:
+        raise SimulationError("scene lists a dynamic object before a static one; sample it with sample_scene")
+    moved = 0
+    for obj in statics:
+        body = world.add(obj, physics.settle_friction, physics.settle_restitution)
+        moved += not np.array_equal(world.place(body, obj, rng, cfg), obj.position)
+    fastest = 0.0
+    for _ in range(physics.settle_frames):
+        world.step(substeps)
+        fastest = max(fastest, world.check("settling static objects"))
+    for body in world.bodies:
+        world.client.resetBaseVelocity(body, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+        world.client.changeDynamics(body, -1, lateralFriction=physics.object_friction,
+                                    restitution=physics.object_restitution)
+    for obj in dynamics:
+        body = world.add(obj, obj.material.friction, obj.material.restitution)
+        position = world.place(body, obj, rng, cfg)
+        moved += not np.array_equal(position, obj.position)
+        # keep the random part of the inward throw when the spawn point had to move
+        velocity = np.asarray(obj.velocity) + np.array([*(np.asarray(obj.position[:2]) - position[:2]), 0.0])
+        world.client.resetBaseVelocity(body, velocity.tolist(), [0.0, 0.0, 0.0])
+    frames = [world.poses()]
+    for _ in range(spec.num_frames + 1):
+        world.step(substeps)
+        fastest = max(fastest, world.check("simulating the video"))
+        frames.append(world.poses())
+    poses = np.stack(frames, axis=1) if spec.objects else np.zeros((0, spec.num_frames + 2, 4, 4))
+    return poses, {"substeps": substeps, "settle_steps": physics.settle_frames * substeps,
+                   "respawned_objects": int(moved), "max_speed": fastest}
+
+
+def simulate(spec: SceneSpec, cfg: Config) -> Trajectories:
+    """Poses of every object (spec order) and of the camera for frames -1..T, plus K."""
+    substeps = substeps_per_frame(cfg.physics.step_hz, spec.fps)
+    world = _World(cfg, time_step=1.0 / (spec.fps * substeps))
+    try:
+        object_poses, extra = _run(world, spec, cfg, substeps)
+    finally:
+        world.close()
+    return Trajectories(object_poses=object_poses, camera_poses=camera_poses(spec.camera, spec.num_frames),
+                        intrinsics=intrinsics(spec.camera), extra=extra)

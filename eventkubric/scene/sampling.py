@@ -1,0 +1,69 @@
+"""Stage 1: sample one scene (objects, materials, camera, environment) from (config, seed, index).
+
+Pure apart from the asset cache: the same inputs give the same SceneSpec, bit for bit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from eventkubric.config import Config, SceneConfig
+from eventkubric.scene.camera import sample_camera
+from eventkubric.scene.catalog import AssetRef, asset_pool
+from eventkubric.scene.materials import sample_environment, sample_material
+from eventkubric.scene.placement import position_range, random_quaternion, sample_position
+from eventkubric.scene.prepare import prepare_asset
+from eventkubric.scene.spec import ObjectSpec, SceneSpec
+from eventkubric.seeding import stage_rng
+
+
+def _pick_asset(rng: np.random.Generator, pool: dict[str, tuple[AssetRef, ...]]) -> AssetRef:
+    """A source uniformly, then an asset of it uniformly (so ~1000 pybullet blobs do not swamp primitives)."""
+    sources = sorted(pool)
+    refs = pool[sources[int(rng.integers(len(sources)))]]
+    return refs[int(rng.integers(len(refs)))]
+
+
+def spawn_box(scene: SceneConfig, is_dynamic: bool) -> tuple[tuple, tuple]:
+    if is_dynamic:
+        return scene.dynamic_spawn_min, scene.dynamic_spawn_max
+    return scene.static_spawn_min, scene.static_spawn_max
+
+
+def inward_velocity(rng: np.random.Generator, scene: SceneConfig, position) -> np.ndarray:
+    """U(vmin, vmax) - (x, y, 0): biased towards the centre (Kubric MOVi)."""
+    return rng.uniform(scene.dynamic_velocity_min, scene.dynamic_velocity_max) - np.array([*position[:2], 0.0])
+
+
+def _sample_object(rng: np.random.Generator, cfg: Config, pool, index: int, is_dynamic: bool) -> ObjectSpec:
+    scene = cfg.scene
+    asset = prepare_asset(_pick_asset(rng, pool))
+    scale = float(rng.uniform(*scene.object_scale))
+    rotation = random_quaternion(rng)
+    material = sample_material(rng)
+    low, high = position_range(asset.hull_vertices, rotation, *spawn_box(scene, is_dynamic), scale)
+    position = sample_position(rng, low, high)
+    velocity = (0.0, 0.0, 0.0)
+    if is_dynamic:
+        velocity = tuple(float(v) for v in inward_velocity(rng, scene, position))
+    mass = float(asset.volume * scale ** 3 * material.density)
+    inertia = tuple(float(mass * scale ** 2 * v) for v in asset.inertia_diagonal)
+    return ObjectSpec(index=index, asset_id=asset.asset_id, mesh_path=asset.mesh_path,
+                      collision_path=asset.collision_path, scale=scale, mass=mass, is_dynamic=is_dynamic,
+                      material=material, position=position, rotation=rotation, velocity=velocity,
+                      inertia_diagonal=inertia)
+
+
+def sample_scene(cfg: Config, seed: int, index: int) -> SceneSpec:
+    """Static objects first (ids 1..S), then dynamic ones (S+1..K); camera and environment last."""
+    rng = stage_rng(seed, index, "scene")
+    scene = cfg.scene
+    pool = asset_pool(scene.asset_sources, scene.user_asset_dirs)
+    num_static = int(rng.integers(scene.static_objects[0], scene.static_objects[1] + 1))
+    num_dynamic = int(rng.integers(scene.dynamic_objects[0], scene.dynamic_objects[1] + 1))
+    objects = [_sample_object(rng, cfg, pool, k + 1, is_dynamic=k >= num_static)
+               for k in range(num_static + num_dynamic)]
+    camera = sample_camera(rng, scene.camera, cfg.render.width, cfg.render.height)
+    environment = sample_environment(rng, scene)
+    return SceneSpec(seed=seed, index=index, num_frames=cfg.render.num_frames, fps=cfg.render.fps,
+                     objects=objects, camera=camera, environment=environment)
