@@ -1,0 +1,252 @@
+"""Build the Blender scene of one sample from a `SceneSpec` and its `Trajectories` (stage 3 set-up).
+
+Poses are keyframed for every recorded frame -1..T so Cycles' Vector pass sees real motion on both sides
+of each rendered frame. Blender frame numbers are offset so that trajectory row r (frame r - 1) is
+Blender frame r + 1: Blender never has to evaluate a negative frame.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import bpy
+import mathutils
+import numpy as np
+import trimesh
+from bpy_extras import anim_utils
+
+from eventkubric.errors import AssetError, InputError
+from eventkubric.render.materials import OBJECT_COORDS_AOV, build_backdrop_emission, build_material
+from eventkubric.scene.spec import EnvironmentSpec, ObjectSpec, SceneSpec, Trajectories
+
+BLENDER_FRAME_OF_ROW = 1  # Blender frame = trajectory row + 1 = render frame + 2
+OPENCV_TO_BLENDER_CAMERA = np.diag([1.0, -1.0, -1.0, 1.0])  # Blender cameras look down -z with y up
+SHARP_EDGE_ANGLE = math.radians(30.0)
+_LINEAR = 1  # enum value of 'LINEAR' in FCurve keyframe interpolation
+
+
+def blender_frame(render_frame: int) -> int:
+    """Blender frame number of render frame k (row k + 1 of the trajectories)."""
+    return render_frame + 1 + BLENDER_FRAME_OF_ROW
+
+
+def reset() -> bpy.types.Scene:
+    """Empty factory state, so nothing from a previous sample leaks into this one."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    return bpy.context.scene
+
+
+def load_mesh(path: str, name: str) -> bpy.types.Mesh:
+    """Read a mesh file with trimesh into a Blender mesh, smooth-shaded with sharp edges kept sharp."""
+    if not Path(path).is_file():
+        raise AssetError(f"mesh file '{path}' does not exist; regenerate the asset cache or fix the path")
+    try:
+        mesh = trimesh.load(path, force="mesh", process=False)
+        vertices = np.asarray(mesh.vertices, dtype=np.float64)
+        faces = np.asarray(mesh.faces, dtype=np.int64)
+    except Exception as exc:  # trimesh raises many unrelated types for unreadable files
+        raise AssetError(f"mesh file '{path}' cannot be read ({type(exc).__name__}); replace the file") from None
+    if len(faces) == 0 or not np.isfinite(vertices).all():
+        raise AssetError(f"mesh file '{path}' has no faces or non-finite vertices; replace the file")
+    data = bpy.data.meshes.new(name)
+    data.from_pydata(vertices.tolist(), [], faces.tolist())
+    data.validate()
+    data.polygons.foreach_set("use_smooth", np.ones(len(data.polygons), dtype=bool))
+    data.set_sharp_from_angle(angle=SHARP_EDGE_ANGLE)
+    data.update()
+    return data
+
+
+def _keyframe(owner: bpy.types.Object, channels: dict[str, np.ndarray]) -> None:
+    """Linear keyframes at Blender frames BLENDER_FRAME_OF_ROW + r for each row r of every channel."""
+    animation = owner.animation_data_create()
+    action = bpy.data.actions.new(f"{owner.name}_motion")
+    slot = action.slots.new(id_type="OBJECT", name=owner.name)
+    animation.action = action
+    animation.action_slot = slot
+    bag = anim_utils.action_ensure_channelbag_for_slot(action, slot)
+    for path, values in channels.items():
+        frames = BLENDER_FRAME_OF_ROW + np.arange(len(values), dtype=np.float64)
+        for axis in range(values.shape[1]):
+            curve = bag.fcurves.new(path, index=axis)
+            curve.keyframe_points.add(len(values))
+            points = np.stack([frames, values[:, axis]], axis=1).astype(np.float32)
+            curve.keyframe_points.foreach_set("co", points.ravel())
+            curve.keyframe_points.foreach_set("interpolation", np.full(len(values), _LINEAR, np.int32))
+            curve.update()
+
+
+def _pose_channels(poses: np.ndarray) -> dict[str, np.ndarray]:
+    """Location and (sign-continuous) quaternion per frame from rigid 4x4 world-from-local matrices."""
+    quats = np.array([mathutils.Matrix(p[:3, :3].tolist()).to_quaternion()[:] for p in poses])
+    for r in range(1, len(quats)):
+        if np.dot(quats[r], quats[r - 1]) < 0:
+            quats[r] = -quats[r]
+    return {"location": poses[:, :3, 3].copy(), "rotation_quaternion": quats}
+
+
+def add_object(spec: ObjectSpec, poses: np.ndarray, collection: bpy.types.Collection) -> bpy.types.Object:
+    """One rigid object: mesh, material (with object-coordinate AOV), segmentation id, keyframed pose."""
+    name = f"object_{spec.index:03d}"
+    obj = bpy.data.objects.new(name, load_mesh(spec.mesh_path, name))
+    obj.data.materials.append(build_material(spec.material, name, object_coordinates=True))
+    obj.pass_index = spec.index
+    obj.rotation_mode = "QUATERNION"
+    obj.scale = (spec.scale,) * 3
+    collection.objects.link(obj)
+    _keyframe(obj, _pose_channels(poses))
+    return obj
+
+
+def add_camera(scene: bpy.types.Scene, spec: SceneSpec, traj: Trajectories) -> bpy.types.Object:
+    """Camera whose projection equals `traj.intrinsics` (pixel centres at integer coordinates)."""
+    K = np.asarray(traj.intrinsics, dtype=np.float64)
+    width, height = spec.camera.width, spec.camera.height
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    if not (fx > 0 and abs(fx - fy) <= 1e-6 * fx and abs(K[0, 1]) < 1e-9):
+        raise InputError(f"camera intrinsics need square pixels and no skew (fx={fx}, fy={fy}); fix the camera")
+    data = bpy.data.cameras.new("camera")
+    data.sensor_fit = "HORIZONTAL"
+    data.sensor_width = spec.camera.sensor_width_mm
+    data.lens = fx * spec.camera.sensor_width_mm / width
+    data.shift_x = ((width - 1) / 2.0 - cx) / width
+    data.shift_y = (cy - (height - 1) / 2.0) / width
+    data.clip_start = 0.01
+    data.clip_end = 10.0 * max(spec.environment.dome_radius, 100.0)
+    camera = bpy.data.objects.new("camera", data)
+    camera.rotation_mode = "QUATERNION"
+    scene.collection.objects.link(camera)
+    scene.camera = camera
+    _keyframe(camera, _pose_channels(np.asarray(traj.camera_poses) @ OPENCV_TO_BLENDER_CAMERA))
+    return camera
+
+
+def _hemisphere(radius: float, segments: int = 96, rings: int = 24) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices and inward-facing quads of a half sphere standing on z = 0 (the backdrop dome)."""
+    polar = np.linspace(0.0, math.pi / 2, rings + 1)  # 0 at the top
+    azimuth = np.linspace(0.0, 2 * math.pi, segments, endpoint=False)
+    p, a = np.meshgrid(polar[1:], azimuth, indexing="ij")
+    ring_vertices = np.stack([np.sin(p) * np.cos(a), np.sin(p) * np.sin(a), np.cos(p)], -1).reshape(-1, 3)
+    vertices = np.vstack([[0.0, 0.0, 1.0], ring_vertices]) * radius
+    faces = [(0, 1 + (s + 1) % segments, 1 + s) for s in range(segments)]
+    for r in range(rings - 1):
+        for s in range(segments):
+            a0, a1 = 1 + r * segments + s, 1 + r * segments + (s + 1) % segments
+            faces.append((a0, a1, a1 + segments, a0 + segments))
+    return vertices, np.array(faces, dtype=object)
+
+
+def _backdrop_object(name: str, vertices, faces, material, collection) -> bpy.types.Object:
+    data = bpy.data.meshes.new(name)
+    data.from_pydata(np.asarray(vertices).tolist(), [], [list(f) for f in faces])
+    data.polygons.foreach_set("use_smooth", np.ones(len(data.polygons), dtype=bool))
+    data.update()
+    data.materials.append(material)
+    obj = bpy.data.objects.new(name, data)
+    obj.pass_index = 0
+    collection.objects.link(obj)
+    return obj
+
+
+def _world_background(scene: bpy.types.Scene, strength: float) -> tuple:
+    world = bpy.data.worlds.new("world")
+    scene.world = world
+    nodes, links = world.node_tree.nodes, world.node_tree.links
+    background = next(n for n in nodes if n.bl_idname == "ShaderNodeBackground")
+    background.inputs["Strength"].default_value = strength
+    return nodes, links, background
+
+
+def _load_hdri(path: str | None) -> bpy.types.Image:
+    if not path or not Path(path).is_file():
+        raise AssetError(f"HDRI file '{path}' does not exist; fix scene.hdri_dirs or use environment 'procedural'")
+    try:
+        image = bpy.data.images.load(path, check_existing=True)
+        ok = image.size[0] > 0 and image.size[1] > 0
+    except RuntimeError:
+        ok = False
+    if not ok:
+        raise AssetError(f"HDRI file '{path}' cannot be read as an image; replace it with a valid .hdr/.exr")
+    return image
+
+
+def add_environment(scene: bpy.types.Scene, env: EnvironmentSpec, collection) -> None:
+    """Floor and dome (hidden from shadow and diffuse rays so sky light reaches the scene) and the lighting.
+
+    Procedural: a sky texture plus a sun lamp. HDRI: the image lights the world and is shown on the dome,
+    so every camera ray hits geometry and depth/flow are defined for the backdrop too.
+    """
+    if env.kind not in ("procedural", "hdri"):
+        raise InputError(f"environment kind '{env.kind}' is unknown; use 'procedural' or 'hdri'")
+    radius = env.dome_radius
+    floor_material = build_material(env.floor_material, "floor", object_coordinates=False)
+    angles = np.linspace(0.0, 2 * math.pi, 96, endpoint=False)
+    rim = np.stack([np.cos(angles), np.sin(angles), np.zeros_like(angles)], -1) * radius
+    _backdrop_object("floor", np.vstack([[0.0, 0.0, 0.0], rim]),
+                     [(0, 1 + s, 1 + (s + 1) % 96) for s in range(96)], floor_material, collection)
+    nodes, links, background = _world_background(scene, env.sky_strength)
+    if env.kind == "hdri":
+        image = _load_hdri(env.hdri_path)
+        texture = nodes.new("ShaderNodeTexEnvironment")
+        texture.image = image
+        coords = nodes.new("ShaderNodeTexCoord")
+        mapping = nodes.new("ShaderNodeMapping")
+        mapping.vector_type = "VECTOR"
+        mapping.inputs["Rotation"].default_value = (0.0, 0.0, env.hdri_rotation)
+        links.new(coords.outputs["Generated"], mapping.inputs["Vector"])
+        links.new(mapping.outputs["Vector"], texture.inputs["Vector"])
+        links.new(texture.outputs["Color"], background.inputs["Color"])
+        dome_material = build_backdrop_emission(image, env.hdri_rotation, "dome")
+    else:
+        sky = nodes.new("ShaderNodeTexSky")
+        sky.sky_type = "SINGLE_SCATTERING"
+        sky.sun_disc = False
+        sky.sun_elevation = env.sun_elevation
+        sky.sun_rotation = env.sun_azimuth
+        links.new(sky.outputs["Color"], background.inputs["Color"])
+        dome_material = build_material(env.dome_material, "dome", object_coordinates=False)
+        _add_sun(scene, env)
+    vertices, faces = _hemisphere(radius)
+    dome = _backdrop_object("dome", vertices, faces, dome_material, collection)
+    for ray in ("visible_diffuse", "visible_shadow", "visible_transmission", "visible_volume_scatter"):
+        setattr(dome, ray, False)
+
+
+def _add_sun(scene: bpy.types.Scene, env: EnvironmentSpec) -> None:
+    light = bpy.data.lights.new("sun", type="SUN")
+    light.energy = env.sun_strength
+    light.angle = math.radians(2.0)
+    sun = bpy.data.objects.new("sun", light)
+    e, a = env.sun_elevation, env.sun_azimuth
+    towards_sun = mathutils.Vector((math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e)))
+    sun.rotation_mode = "QUATERNION"
+    sun.rotation_quaternion = towards_sun.to_track_quat("Z", "Y")  # a sun lamp shines along its local -z
+    scene.collection.objects.link(sun)
+
+
+def build_scene(spec: SceneSpec, traj: Trajectories) -> bpy.types.Scene:
+    """A fresh Blender scene holding camera, objects, floor, dome and lights of one sample."""
+    num_rows = spec.num_frames + 2
+    if traj.camera_poses.shape != (num_rows, 4, 4):
+        raise InputError(f"camera poses have shape {traj.camera_poses.shape}, expected ({num_rows}, 4, 4) "
+                         "for frames -1..T; rerun the simulation")
+    if traj.object_poses.shape != (len(spec.objects), num_rows, 4, 4):
+        raise InputError(f"object poses have shape {traj.object_poses.shape}, expected "
+                         f"({len(spec.objects)}, {num_rows}, 4, 4); rerun the simulation")
+    ids = [o.index for o in spec.objects]
+    if sorted(ids) != list(range(1, len(ids) + 1)):
+        raise InputError(f"object indices {ids} are not 1..K; fix the scene spec")
+    scene = reset()
+    scene.frame_start = blender_frame(0)
+    scene.frame_end = blender_frame(spec.num_frames - 1)
+    scene.render.fps = max(1, int(round(spec.fps)))
+    scene.render.fps_base = scene.render.fps / spec.fps
+    add_camera(scene, spec, traj)
+    for k, obj in enumerate(spec.objects):
+        add_object(obj, np.asarray(traj.object_poses[k]), scene.collection)
+    add_environment(scene, spec.environment, scene.collection)
+    aov = scene.view_layers[0].aovs.add()
+    aov.name = OBJECT_COORDS_AOV
+    aov.type = "COLOR"
+    return scene

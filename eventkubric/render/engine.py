@@ -1,0 +1,115 @@
+"""Cycles settings and the two renders of every frame.
+
+The beauty render uses many samples, a pixel filter and the denoiser. The data render (1 sample, a
+0.01 px box filter, no bounces) gives the annotation passes: with one sample at the pixel centre, ids,
+depths, normals, flows and object coordinates are those of a single surface point, never a blend of two
+surfaces across an edge. Persistent data keeps the synced scene between the two renders.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import bpy
+
+from eventkubric.config import RenderConfig
+from eventkubric.errors import RenderError
+
+DATA_PASSES = ("use_pass_z", "use_pass_normal", "use_pass_vector", "use_pass_object_index")
+GPU_BACKENDS = ("OPTIX", "CUDA")
+
+
+def select_device(scene: bpy.types.Scene, device: str) -> str:
+    """'GPU' with CUDA/OptiX devices enabled when present and allowed, else 'CPU'; returns which."""
+    if device == "cpu":
+        scene.cycles.device = "CPU"
+        return "CPU"
+    preferences = bpy.context.preferences.addons["cycles"].preferences
+    for backend in GPU_BACKENDS:
+        try:
+            preferences.compute_device_type = backend
+        except TypeError:  # backend not compiled into this build
+            continue
+        preferences.get_devices()
+        gpus = [d for d in preferences.devices if d.type == backend]
+        if gpus:
+            for d in preferences.devices:
+                d.use = d.type == backend
+            scene.cycles.device = "GPU"
+            return f"GPU ({backend})"
+    if device == "gpu":
+        raise RenderError("render.device is 'gpu' but Blender finds no CUDA/OptiX device; "
+                          "set render.device to 'auto' or 'cpu'")
+    scene.cycles.device = "CPU"
+    return "CPU"
+
+
+def configure_engine(scene: bpy.types.Scene, cfg: RenderConfig, size: tuple[int, int], seed: int) -> str:
+    """Resolution (width, height), fixed sampling seed, no motion blur, threads, device, EXR output.
+
+    Returns the device used, e.g. 'CPU' or 'GPU (OPTIX)'.
+    """
+    scene.render.engine = "CYCLES"
+    scene.render.resolution_x, scene.render.resolution_y = size
+    scene.render.resolution_percentage = 100
+    scene.render.pixel_aspect_x = scene.render.pixel_aspect_y = 1.0
+    scene.render.use_motion_blur = False
+    scene.render.use_persistent_data = True
+    scene.render.film_transparent = False
+    scene.render.use_file_extension = False
+    if cfg.threads > 0:
+        scene.render.threads_mode = "FIXED"
+        scene.render.threads = cfg.threads
+    scene.cycles.seed = seed
+    scene.cycles.use_animated_seed = False
+    scene.cycles.denoiser = "OPENIMAGEDENOISE"
+    settings = scene.render.image_settings
+    settings.media_type = "MULTI_LAYER_IMAGE"
+    settings.file_format = "OPEN_EXR_MULTILAYER"
+    settings.color_depth = "32"
+    settings.exr_codec = "NONE"
+    device = select_device(scene, cfg.device)
+    scene.cycles.denoising_use_gpu = device != "CPU"
+    return device
+
+
+def _set_data_passes(scene: bpy.types.Scene, enabled: bool) -> None:
+    layer = scene.view_layers[0]
+    for name in DATA_PASSES:
+        setattr(layer, name, enabled)
+
+
+def use_beauty(scene: bpy.types.Scene, cfg: RenderConfig, bounces: int = 12) -> None:
+    """Many samples, the default Blackman-Harris 1.5 px filter, OpenImageDenoise if asked."""
+    cycles = scene.cycles
+    cycles.samples = cfg.samples
+    cycles.use_adaptive_sampling = False
+    cycles.pixel_filter_type = "BLACKMAN_HARRIS"
+    cycles.filter_width = 1.5
+    cycles.use_denoising = cfg.denoise
+    cycles.max_bounces = bounces
+    _set_data_passes(scene, False)
+
+
+def use_data(scene: bpy.types.Scene) -> None:
+    """One sample through a 0.01 px box filter at the pixel centre, camera rays only, no denoising."""
+    cycles = scene.cycles
+    cycles.samples = 1
+    cycles.use_adaptive_sampling = False
+    cycles.pixel_filter_type = "BOX"
+    cycles.filter_width = 0.01
+    cycles.use_denoising = False
+    cycles.max_bounces = 0
+    _set_data_passes(scene, True)
+
+
+def render_to(scene: bpy.types.Scene, path: Path) -> Path:
+    """Render the current frame into a multilayer EXR at `path`."""
+    scene.render.filepath = str(path)
+    try:
+        bpy.ops.render.render(write_still=True)
+    except RuntimeError as exc:
+        raise RenderError(f"Cycles failed on frame {scene.frame_current}: {exc}".splitlines()[0]) from None
+    if not path.is_file():
+        raise RenderError(f"Cycles wrote no image for frame {scene.frame_current} at '{path}'; check disk space")
+    return path

@@ -1,0 +1,73 @@
+"""Stage 3: render one sample with Cycles, one frame at a time, into an open sample file."""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from eventkubric.config import Config
+from eventkubric.render import blender_scene, engine, passes
+from eventkubric.render.previews import write_previews
+from eventkubric.render.writer import FrameWriter
+from eventkubric.scene.spec import SceneSpec, Trajectories
+from eventkubric.seeding import stage_rng
+
+
+def sampling_seed(spec: SceneSpec) -> int:
+    """Cycles' sampling seed: fixed for the whole video, drawn from the sample's render stream."""
+    return int(stage_rng(spec.seed, spec.index, "render").integers(0, 2**31 - 1))
+
+
+def render_sample(spec: SceneSpec, traj: Trajectories, cfg: Config, h5file: h5py.File,
+                  preview_dir: str | Path | None = None, annotations: bool = True) -> dict:
+    """Render every frame of `spec` and write `frames/*`, `camera/*`, `objects/*` and attrs to `h5file`.
+
+    Each frame is rendered twice: the beauty (cfg.render.samples, filtered, denoised if asked) and a
+    1-sample data render for the annotation passes. `annotations=False` skips the data render (and leaves
+    the annotation datasets at their fill values); it exists for the benchmark's beauty-only baseline.
+    Returns timings in seconds and the device used.
+    """
+    started = time.perf_counter()
+    writer = FrameWriter(h5file, spec, traj, cfg.output.compression_level)
+    scene = blender_scene.build_scene(spec, traj)
+    size = (spec.camera.width, spec.camera.height)
+    device = engine.configure_engine(scene, cfg.render, size, sampling_seed(spec))
+    rays = passes.ray_lengths(np.asarray(traj.intrinsics, dtype=np.float64), *size)
+    timings = {"build_s": time.perf_counter() - started, "beauty_s": 0.0, "data_s": 0.0, "write_s": 0.0}
+    blank = _blank_annotations(spec)
+    with tempfile.TemporaryDirectory(prefix="eventkubric_render_") as tmp:
+        beauty_path, data_path = Path(tmp) / "beauty.exr", Path(tmp) / "data.exr"
+        for k in range(spec.num_frames):
+            scene.frame_set(blender_scene.blender_frame(k))
+            tick = time.perf_counter()
+            engine.use_beauty(scene, cfg.render)
+            arrays = passes.beauty_frame(engine.render_to(scene, beauty_path))
+            timings["beauty_s"] += time.perf_counter() - tick
+            tick = time.perf_counter()
+            if annotations:
+                engine.use_data(scene)
+                arrays.update(passes.data_frame(engine.render_to(scene, data_path), rays))
+            else:
+                arrays.update(blank)
+            timings["data_s"] += time.perf_counter() - tick
+            tick = time.perf_counter()
+            writer.write(k, arrays)
+            if preview_dir is not None and cfg.render.previews:
+                write_previews(Path(preview_dir), k, arrays)
+            timings["write_s"] += time.perf_counter() - tick
+    timings["total_s"] = time.perf_counter() - started
+    timings["seconds_per_frame"] = timings["total_s"] / spec.num_frames
+    timings["device"] = device
+    timings["num_frames"] = spec.num_frames
+    return timings
+
+
+def _blank_annotations(spec: SceneSpec) -> dict[str, np.ndarray]:
+    H, W = spec.camera.height, spec.camera.width
+    return {"depth": np.full((H, W), np.inf, np.float32), "segmentation": np.zeros((H, W), np.uint16),
+            "normals": np.zeros((H, W, 3), np.float16), "object_coordinates": np.zeros((H, W, 3), np.float16),
+            "forward_flow": np.zeros((H, W, 2), np.float32), "backward_flow": np.zeros((H, W, 2), np.float32)}
