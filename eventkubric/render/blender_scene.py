@@ -24,6 +24,12 @@ BLENDER_FRAME_OF_ROW = 1  # Blender frame = trajectory row + 1 = render frame + 
 OPENCV_TO_BLENDER_CAMERA = np.diag([1.0, -1.0, -1.0, 1.0])  # Blender cameras look down -z with y up
 SHARP_EDGE_ANGLE = math.radians(30.0)
 _LINEAR = 1  # enum value of 'LINEAR' in FCurve keyframe interpolation
+# Cycles' physical sky is ~5x brighter than a strength-3 sun: scale it so sky_strength 1 gives sun and
+# sky light of similar weight (mean scene radiance ~0.5, well exposed in sRGB).
+SKY_SCALE = 0.1
+# Importance map of the world light: AUTOMATIC picks 1024^2, whose baking costs ~5 s per scene on 2 CPU
+# cores; the sky is smooth (the sun is a lamp), so 256^2 gives the same image within noise.
+WORLD_MAP_RESOLUTION = 256
 
 
 def blender_frame(render_frame: int) -> int:
@@ -151,6 +157,8 @@ def _backdrop_object(name: str, vertices, faces, material, collection) -> bpy.ty
 
 def _world_background(scene: bpy.types.Scene, strength: float) -> tuple:
     world = bpy.data.worlds.new("world")
+    world.cycles.sampling_method = "MANUAL"
+    world.cycles.sample_map_resolution = WORLD_MAP_RESOLUTION
     scene.world = world
     nodes, links = world.node_tree.nodes, world.node_tree.links
     background = next(n for n in nodes if n.bl_idname == "ShaderNodeBackground")
@@ -185,8 +193,8 @@ def add_environment(scene: bpy.types.Scene, env: EnvironmentSpec, collection) ->
     rim = np.stack([np.cos(angles), np.sin(angles), np.zeros_like(angles)], -1) * radius
     _backdrop_object("floor", np.vstack([[0.0, 0.0, 0.0], rim]),
                      [(0, 1 + s, 1 + (s + 1) % 96) for s in range(96)], floor_material, collection)
-    nodes, links, background = _world_background(scene, env.sky_strength)
     if env.kind == "hdri":
+        nodes, links, background = _world_background(scene, env.sky_strength)
         image = _load_hdri(env.hdri_path)
         texture = nodes.new("ShaderNodeTexEnvironment")
         texture.image = image
@@ -199,6 +207,7 @@ def add_environment(scene: bpy.types.Scene, env: EnvironmentSpec, collection) ->
         links.new(texture.outputs["Color"], background.inputs["Color"])
         dome_material = build_backdrop_emission(image, env.hdri_rotation, "dome")
     else:
+        nodes, links, background = _world_background(scene, env.sky_strength * SKY_SCALE)
         sky = nodes.new("ShaderNodeTexSky")
         sky.sky_type = "SINGLE_SCATTERING"
         sky.sun_disc = False

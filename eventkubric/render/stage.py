@@ -32,8 +32,8 @@ def render_sample(spec: SceneSpec, traj: Trajectories, cfg: Config, h5file: h5py
     Returns timings in seconds and the device used.
     """
     started = time.perf_counter()
+    scene = blender_scene.build_scene(spec, traj)  # validates inputs and assets before anything is written
     writer = FrameWriter(h5file, spec, traj, cfg.output.compression_level)
-    scene = blender_scene.build_scene(spec, traj)
     size = (spec.camera.width, spec.camera.height)
     device = engine.configure_engine(scene, cfg.render, size, sampling_seed(spec))
     rays = passes.ray_lengths(np.asarray(traj.intrinsics, dtype=np.float64), *size)
