@@ -1,0 +1,92 @@
+"""Per-channel normalisation and training augmentations of representation stacks and their tracks.
+
+Geometric augmentations act on the finished representation image and on the track coordinates with the
+same pixel mapping (see geometry.py), which is exact because the sample file's events sit on integer
+pixels: cropping or flipping the splat equals splatting cropped or flipped events.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from eventkubric.data import geometry
+
+NORMALIZE_MODES = ("nonzero", "all", "none")
+
+
+def normalize_channels(stack: np.ndarray, mode: str = "nonzero") -> np.ndarray:
+    """Standardise every [H, W] channel of a [..., H, W] float32 stack in place.
+
+    'nonzero': mean and std over the non-zero pixels only, zeros stay zero (the DSEC/E-RAFT voxel-grid
+    rule; with zero std only the mean is removed). 'all': over every pixel. 'none': unchanged.
+    """
+    if mode == "none":
+        return stack
+    flat = stack.reshape(-1, stack.shape[-2] * stack.shape[-1])
+    if mode == "nonzero":
+        count = np.count_nonzero(flat, axis=1).astype(np.float64)
+    else:
+        count = np.full(len(flat), flat.shape[1], np.float64)
+    total = flat.sum(axis=1, dtype=np.float64)
+    squares = np.einsum("ij,ij->i", flat, flat, dtype=np.float64)
+    safe = np.maximum(count, 1)
+    mean = total / safe
+    std = np.sqrt(np.maximum(squares / safe - mean ** 2, 0))
+    std = np.where(std > 0, std, 1.0)
+    zero = flat == 0 if mode == "nonzero" else None
+    flat -= mean[:, None].astype(np.float32)
+    flat /= std[:, None].astype(np.float32)
+    if zero is not None:
+        flat[zero] = 0
+    return stack
+
+
+def add_noise(stack: np.ndarray, rng: np.random.Generator, sigma: float,
+              channel_events: np.ndarray | None) -> np.ndarray:
+    """Gaussian noise on a [S, C, H, W] stack in place: std sigma on channel 0 and
+    sigma * n_c / n_0 on channel c, n_c being its event count [S, C] (equal sigma when None)."""
+    if sigma <= 0:
+        return stack
+    if channel_events is None:
+        scale = np.ones(stack.shape[:2])
+    else:
+        counts = channel_events.astype(np.float64)
+        scale = np.divide(counts, counts[:, :1], out=np.zeros_like(counts), where=counts[:, :1] > 0)
+    noise = rng.standard_normal(stack.shape, dtype=np.float32)
+    noise *= (sigma * scale).astype(np.float32)[:, :, None, None]
+    stack += noise
+    return stack
+
+
+@dataclass(frozen=True)
+class ViewChange:
+    """A crop (top, left, height, width) followed by optional flips, shared by an item and its twin."""
+
+    top: int
+    left: int
+    height: int
+    width: int
+    flip_x: bool
+    flip_y: bool
+
+    @staticmethod
+    def draw(rng: np.random.Generator, height: int, width: int, crop: tuple[int, int] | None,
+             flip_prob: float) -> "ViewChange":
+        """Random crop position (full image when crop is None) and flips, each with flip_prob."""
+        ch, cw = crop if crop is not None else (height, width)
+        top = int(rng.integers(0, height - ch + 1))
+        left = int(rng.integers(0, width - cw + 1))
+        flips = rng.random(2) < flip_prob
+        return ViewChange(top, left, ch, cw, bool(flips[0]), bool(flips[1]))
+
+    def image(self, stack: np.ndarray) -> np.ndarray:
+        """[..., H, W] cropped and flipped."""
+        cropped = stack[..., self.top:self.top + self.height, self.left:self.left + self.width]
+        return geometry.flip_image(cropped, self.flip_x, self.flip_y)
+
+    def points(self, points: np.ndarray) -> np.ndarray:
+        """Points [..., 2] (x, y) moved with the image."""
+        moved = points - np.array([self.left, self.top], dtype=points.dtype)
+        return geometry.flip_points(moved, self.flip_x, self.flip_y, self.height, self.width)

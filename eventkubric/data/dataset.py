@@ -1,0 +1,191 @@
+"""`EventKubricDataset`: the torch Dataset training code iterates over (contract).
+
+One item is one sample file seen at `num_steps` tracking frames: an event representation per step built
+from the `num_events` events before it, plus `traj_per_sample` tracks visible at some step. Files are
+opened inside `__getitem__` and closed before it returns, so no HDF5 handle is ever shared between
+DataLoader workers. Only the event slices the windows cover are read, located through `events/ms_to_idx`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from eventkubric.data import geometry, sampling
+from eventkubric.data.augment import NORMALIZE_MODES, ViewChange, add_noise, normalize_channels
+from eventkubric.data.representations import (event_histogram, mixed_density_from_arrays, nested_counts,
+                                              voxel_grid)
+from eventkubric.data.sample_file import (EventSlices, SampleMeta, event_indices, open_sample, read_meta,
+                                          read_tracks)
+from eventkubric.data.splits import read_split
+from eventkubric.errors import ConfigError, SampleError
+from eventkubric.seeding import stage_rng
+
+REPRESENTATIONS = ("mixed_density", "voxel_grid", "histogram")
+
+
+@dataclass
+class _Clip:
+    """One view of a sample before track selection: stack [S,C,H,W], tracks [S,N,2], visibility [S,N]."""
+
+    stack: np.ndarray
+    tracks: np.ndarray
+    visibility: np.ndarray
+    num_events: np.ndarray
+
+
+class EventKubricDataset(torch.utils.data.Dataset):
+    """Items of an EventKubric dataset root (ROOT/samples/*.h5, ROOT/splits/<split>.txt); see docs/data.md.
+
+    Item keys (tensors): representations [S,C,H,W] f32, tracks [S,N,2] f32 (x, y), visibility [S,N] f32,
+    queries [N,3] f32 (step, x, y), track_mask [N] f32, num_events [S] i64, frames [S] i64,
+    timestamps [S] i64 (us), index i64; with `with_twin` also twin_representations, twin_tracks,
+    twin_visibility, twin_queries, twin_num_events, twin_time_index [S] i64 (item step of each twin
+    step) and twin_rotation i64 (counter-clockwise quarter turns). Track k of the twin is track k.
+    """
+
+    def __init__(self, root: str | Path, split: str = "train", *, num_steps: int = 24,
+                 num_events: int = 400_000, representation: str = "mixed_density", num_bins: int = 10,
+                 normalize: str = "nonzero", traj_per_sample: int = 256, with_twin: bool = False,
+                 crop_size: tuple[int, int] | None = None, flip_prob: float = 0.0, noise_std: float = 0.0,
+                 seed: int = 0):
+        if representation not in REPRESENTATIONS:
+            raise ConfigError(f"representation '{representation}' is unknown; choose from {REPRESENTATIONS}")
+        if normalize not in NORMALIZE_MODES:
+            raise ConfigError(f"normalize '{normalize}' is unknown; choose from {NORMALIZE_MODES}")
+        for name, value in (("num_steps", num_steps), ("num_events", num_events), ("num_bins", num_bins),
+                            ("traj_per_sample", traj_per_sample)):
+            if value < 1:
+                raise ConfigError(f"{name} must be >= 1, got {value}")
+        if not 0 <= flip_prob <= 1 or noise_std < 0:
+            raise ConfigError(f"need 0 <= flip_prob <= 1 and noise_std >= 0, got {flip_prob}, {noise_std}")
+        if crop_size is not None and min(crop_size) < 1:
+            raise ConfigError(f"crop_size must be two positive ints (height, width), got {crop_size}")
+        self.root = Path(root)
+        self.split = split
+        self.num_steps, self.num_events = num_steps, num_events
+        self.representation, self.num_bins, self.normalize = representation, num_bins, normalize
+        self.traj_per_sample, self.with_twin = traj_per_sample, with_twin
+        self.crop_size = tuple(crop_size) if crop_size is not None else None
+        self.flip_prob, self.noise_std, self.seed = flip_prob, noise_std, seed
+        self.epoch = 0
+        self.entries = read_split(self.root, split)
+        missing = [path for _, path in self.entries if not path.is_file()]
+        if missing:
+            raise SampleError(f"{missing[0]}: sample file is missing ({len(missing)} of {len(self.entries)} "
+                              f"in split '{split}'); regenerate with eventkubric-gen or edit the split file")
+
+    @property
+    def channels(self) -> int:
+        """Channels C of each representation."""
+        return 2 if self.representation == "histogram" else self.num_bins
+
+    def set_epoch(self, epoch: int) -> None:
+        """Draw fresh tracks and augmentations for a new epoch (call before creating the iterator)."""
+        self.epoch = epoch
+
+    def __len__(self) -> int:
+        return len(self.entries)
+
+    def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
+        index, path = self.entries[i]
+        rng = stage_rng(self.seed, index, f"data/epoch{self.epoch}")
+        clip, twin, meta, frames = self._read(path)
+        height, width = meta.height, meta.width
+        view = ViewChange.draw(rng, height, width, self._crop(path, height, width), self.flip_prob)
+        clips = [self._moved(clip, view)]
+        if twin is not None:
+            turns = int(rng.integers(4)) if view.height == view.width else 2 * int(rng.integers(2))
+            clips.append(self._rotated(self._moved(twin, view), turns, view.height, view.width))
+        chosen = sampling.choose_tracks(rng, clips[0].visibility, self.traj_per_sample)
+        item: dict[str, Any] = {"index": torch.tensor(index), "frames": torch.from_numpy(frames),
+                                "timestamps": torch.from_numpy(meta.timestamps[frames])}
+        for prefix, part in zip(("", "twin_"), clips):
+            item.update({prefix + k: v for k, v in self._finish(part, chosen, rng).items()})
+        if twin is not None:
+            item["twin_time_index"] = torch.arange(self.num_steps - 1, -1, -1)
+            item["twin_rotation"] = torch.tensor(turns)
+        return item
+
+    def _crop(self, path: Path, height: int, width: int) -> tuple[int, int] | None:
+        if self.crop_size is not None and (self.crop_size[0] > height or self.crop_size[1] > width):
+            raise ConfigError(f"crop_size {self.crop_size} exceeds the {height}x{width} images of {path}; "
+                              f"choose a crop no larger than the images")
+        return self.crop_size
+
+    def _read(self, path: Path) -> tuple[_Clip, _Clip | None, SampleMeta, np.ndarray]:
+        """The item's (and its twin's) stacks and tracks at the tracking frames, from one open file."""
+        fields = ("x", "y", "t", "p") if self.representation == "voxel_grid" else ("x", "y", "p")
+        with open_sample(path) as h5:
+            meta = read_meta(h5, path)
+            if self.num_steps > meta.num_frames:
+                raise SampleError(f"{path}: has {meta.num_frames} frames, fewer than num_steps="
+                                  f"{self.num_steps}; lower num_steps")
+            frames = sampling.tracking_frames(meta.num_frames, self.num_steps)
+            times = meta.timestamps[frames]
+            ends = event_indices(h5, times, "left")
+            starts = np.maximum(ends - self.num_events, 0)
+            ranges = list(zip(starts, ends))
+            if self.with_twin:
+                twin_starts = event_indices(h5, times, "right")
+                twin_ends = np.minimum(twin_starts + self.num_events, meta.num_events)
+                ranges += list(zip(twin_starts, twin_ends))
+            slices = EventSlices(h5, ranges, fields)
+            tracks, visibility = read_tracks(h5, frames)
+        windows = [slices.window(a, b) for a, b in zip(starts, ends)]
+        clip = self._clip(windows, tracks, visibility, meta.height, meta.width)
+        twin = None
+        if self.with_twin:
+            t_end = int(meta.timestamps[-1])
+            twin_windows = [geometry.time_invert_events(slices.window(a, b), t_end)
+                            for a, b in zip(twin_starts[::-1], twin_ends[::-1])]
+            twin = self._clip(twin_windows, *geometry.time_invert_tracks(tracks, visibility),
+                              meta.height, meta.width)
+        return clip, twin, meta, frames
+
+    def _clip(self, windows: list[dict[str, np.ndarray]], tracks: np.ndarray, visibility: np.ndarray,
+              height: int, width: int) -> _Clip:
+        stack = np.empty((len(windows), self.channels, height, width), np.float32)
+        for step, events in enumerate(windows):
+            stack[step] = self._represent(events, height, width)
+        counts = np.array([len(w["x"]) for w in windows], dtype=np.int64)
+        return _Clip(stack, tracks, visibility, counts)
+
+    def _represent(self, events: dict[str, np.ndarray], height: int, width: int) -> np.ndarray:
+        if self.representation == "mixed_density":
+            return mixed_density_from_arrays(events["x"], events["y"], events["p"], height, width,
+                                             self.num_bins)
+        if self.representation == "voxel_grid":
+            return voxel_grid(events, height, width, self.num_bins)
+        return event_histogram(events, height, width)
+
+    @staticmethod
+    def _moved(clip: _Clip, view: ViewChange) -> _Clip:
+        tracks = view.points(clip.tracks)
+        visible = clip.visibility & geometry.inside_image(tracks, view.height, view.width)
+        return _Clip(view.image(clip.stack), tracks, visible, clip.num_events)
+
+    @staticmethod
+    def _rotated(clip: _Clip, turns: int, height: int, width: int) -> _Clip:
+        return _Clip(geometry.rotate_image(clip.stack, turns),
+                     geometry.rotate_points(clip.tracks, turns, height, width), clip.visibility,
+                     clip.num_events)
+
+    def _finish(self, clip: _Clip, chosen: np.ndarray, rng: np.random.Generator) -> dict[str, torch.Tensor]:
+        """Normalise and noise the stack, gather and pad the chosen tracks, place queries; as tensors."""
+        stack = normalize_channels(clip.stack, self.normalize)
+        per_channel = None
+        if self.representation == "mixed_density":
+            per_channel = np.stack([nested_counts(int(n), self.num_bins) for n in clip.num_events])
+        stack = add_noise(stack, rng, self.noise_std, per_channel)
+        tracks, visible, mask = sampling.pad_tracks(clip.tracks[:, chosen], clip.visibility[:, chosen],
+                                                    self.traj_per_sample)
+        queries = sampling.first_visible_queries(tracks, visible)
+        return {"representations": torch.from_numpy(stack), "tracks": torch.from_numpy(tracks),
+                "visibility": torch.from_numpy(visible.astype(np.float32)),
+                "queries": torch.from_numpy(queries), "track_mask": torch.from_numpy(mask),
+                "num_events": torch.from_numpy(clip.num_events)}

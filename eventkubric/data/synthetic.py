@@ -1,0 +1,94 @@
+"""Small contract-conforming sample files built from given arrays, for loader tests and the benchmark.
+
+They hold the attrs, `events/*` (with ms_to_idx), `frames/timestamps`, `tracks/*`, `camera/*` and an
+empty `objects/*` of the data contract, so the loader is exercised on real HDF5 files without waiting for
+the renderer. Written under a temporary name and renamed, like real samples.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+import eventkubric
+from eventkubric.dataset import h5io
+
+EVENT_DTYPE = np.dtype([("x", "<u2"), ("y", "<u2"), ("t", "<i8"), ("p", "i1")])
+
+
+def frame_times(num_frames: int, fps: float) -> np.ndarray:
+    """Contract frame times: frame k at k * 1e6 / fps microseconds."""
+    return np.round(np.arange(num_frames) * 1e6 / fps).astype(np.int64)
+
+
+def ms_to_idx(t: np.ndarray, end_us: int) -> np.ndarray:
+    """DSEC index: entry m is the first event index with t >= m * 1000, for m = 0 .. end_us // 1000 + 1."""
+    return np.searchsorted(t, np.arange(end_us // 1000 + 2) * 1000, side="left").astype(np.uint64)
+
+
+def first_visible_queries(points: np.ndarray, visible: np.ndarray) -> np.ndarray:
+    """tracks/queries [N, 3] (frame, x, y) at each track's first visible frame (frame 0 if never)."""
+    frame = np.where(visible.any(axis=1), visible.argmax(axis=1), 0)
+    xy = points[np.arange(len(points)), frame]
+    return np.column_stack([frame, xy]).astype(np.float32)
+
+
+def write_sample_file(path: Path, events: np.ndarray, points: np.ndarray, visible: np.ndarray, *,
+                      height: int, width: int, fps: float = 48.0, index: int = 0, seed: int = 0,
+                      split: str = "train", compression_level: int = 1) -> Path:
+    """Write one sample file: events (EVENT_DTYPE, sorted by t), tracks points [N,T,2] / visible [N,T]."""
+    path = Path(path)
+    num_tracks, num_frames = visible.shape
+    timestamps = frame_times(num_frames, fps)
+    tmp = path.with_name(path.name + ".tmp")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with h5py.File(tmp, "w") as h5:
+        h5.attrs.update({
+            "format_version": h5io.FORMAT_VERSION, "eventkubric_version": eventkubric.__version__,
+            "index": index, "seed": seed, "split": split, "config": json.dumps({"synthetic": True}),
+            "fps": float(fps), "num_frames": num_frames, "width": width, "height": height,
+            "camera_motion": "linear", "contrast_threshold_pos": 0.25, "contrast_threshold_neg": 0.25,
+        })
+        group = h5.create_group("events")
+        chunk = int(min(1 << 18, max(1024, len(events))))
+        for name in ("x", "y", "t", "p"):
+            h5io.append(h5io.growing_dataset(group, name, EVENT_DTYPE[name], chunk, compression_level),
+                        np.ascontiguousarray(events[name]))
+        end_us = int(max(timestamps[-1], events["t"][-1] if len(events) else 0))
+        group.create_dataset("ms_to_idx", data=ms_to_idx(np.asarray(events["t"]), end_us))
+        h5.create_dataset("frames/timestamps", data=timestamps)
+        tracks = h5.create_group("tracks")
+        tracks.create_dataset("points", data=points.astype(np.float32), **h5io.compression(compression_level))
+        tracks.create_dataset("visible", data=visible.astype(bool))
+        tracks.create_dataset("queries", data=first_visible_queries(points, visible))
+        tracks.create_dataset("segment", data=np.zeros(num_tracks, np.uint16))
+        focal = width * 35.0 / 32.0
+        h5.create_dataset("camera/K", data=np.array([[focal, 0, (width - 1) / 2], [0, focal, (height - 1) / 2],
+                                                     [0, 0, 1]], dtype=np.float64))
+        h5.create_dataset("camera/poses", data=np.tile(np.eye(4), (num_frames, 1, 1)))
+        h5.create_dataset("objects/asset_id", shape=(0,), dtype=h5py.string_dtype())
+        h5.create_dataset("objects/poses", shape=(0, num_frames, 4, 4), dtype=np.float64)
+        h5.create_dataset("objects/is_dynamic", shape=(0,), dtype=bool)
+        h5.create_dataset("objects/scale", shape=(0,), dtype=np.float32)
+    os.replace(tmp, path)
+    return path
+
+
+def random_sample(rng: np.random.Generator, num_events: int, num_tracks: int, *, height: int, width: int,
+                  num_frames: int, fps: float = 48.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Uniformly scattered events over the clip and straight-line tracks, for sizing benchmarks."""
+    end_us = int(frame_times(num_frames, fps)[-1])
+    events = np.empty(num_events, EVENT_DTYPE)
+    events["x"] = rng.integers(0, width, num_events)
+    events["y"] = rng.integers(0, height, num_events)
+    events["t"] = np.sort(rng.integers(0, end_us + 1, num_events))
+    events["p"] = rng.choice(np.array([-1, 1], np.int8), num_events)
+    start = rng.uniform([0, 0], [width - 1, height - 1], (num_tracks, 1, 2))
+    velocity = rng.uniform(-1, 1, (num_tracks, 1, 2))
+    points = start + velocity * np.arange(num_frames)[None, :, None]
+    inside = ((points >= 0) & (points <= [width - 1, height - 1])).all(axis=2)
+    return events, points.astype(np.float32), inside
