@@ -17,29 +17,27 @@ NORMALIZE_MODES = ("nonzero", "all", "none")
 
 
 def normalize_channels(stack: np.ndarray, mode: str = "nonzero") -> np.ndarray:
-    """Standardise every [H, W] channel of a [..., H, W] float32 stack in place.
+    """Standardise every [H, W] channel of a C-contiguous [..., H, W] float32 stack in place.
 
     'nonzero': mean and std over the non-zero pixels only, zeros stay zero (the DSEC/E-RAFT voxel-grid
     rule; with zero std only the mean is removed). 'all': over every pixel. 'none': unchanged.
+    Works one channel at a time so each channel stays in cache.
     """
     if mode == "none":
         return stack
-    flat = stack.reshape(-1, stack.shape[-2] * stack.shape[-1])
-    if mode == "nonzero":
-        count = np.count_nonzero(flat, axis=1).astype(np.float64)
-    else:
-        count = np.full(len(flat), flat.shape[1], np.float64)
-    total = flat.sum(axis=1, dtype=np.float64)
-    squares = np.einsum("ij,ij->i", flat, flat, dtype=np.float64)
-    safe = np.maximum(count, 1)
-    mean = total / safe
-    std = np.sqrt(np.maximum(squares / safe - mean ** 2, 0))
-    std = np.where(std > 0, std, 1.0)
-    zero = flat == 0 if mode == "nonzero" else None
-    flat -= mean[:, None].astype(np.float32)
-    flat /= std[:, None].astype(np.float32)
-    if zero is not None:
-        flat[zero] = 0
+    rows = stack.reshape(-1, stack.shape[-2] * stack.shape[-1])
+    ones = np.ones(rows.shape[1], np.float32)
+    for row in rows:
+        nonzero = row != 0 if mode == "nonzero" else None
+        count = int(np.count_nonzero(nonzero)) if nonzero is not None else row.size
+        if count == 0:
+            continue
+        mean = float(np.dot(row, ones)) / count  # BLAS dot: much faster than row.sum() here
+        variance = float(np.dot(row, row)) / count - mean * mean
+        row -= np.float32(mean)
+        row *= np.float32(1.0 / np.sqrt(variance) if variance > 0 else 1.0)
+        if nonzero is not None:
+            row *= nonzero
     return stack
 
 
@@ -81,8 +79,12 @@ class ViewChange:
         flips = rng.random(2) < flip_prob
         return ViewChange(top, left, ch, cw, bool(flips[0]), bool(flips[1]))
 
+    def keeps(self, height: int, width: int) -> bool:
+        """True when the view leaves a height x width image unchanged."""
+        return (self.height, self.width, self.flip_x, self.flip_y) == (height, width, False, False)
+
     def image(self, stack: np.ndarray) -> np.ndarray:
-        """[..., H, W] cropped and flipped."""
+        """[..., H, W] cropped and flipped (a view)."""
         cropped = stack[..., self.top:self.top + self.height, self.left:self.left + self.width]
         return geometry.flip_image(cropped, self.flip_x, self.flip_y)
 

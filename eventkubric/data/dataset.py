@@ -17,8 +17,8 @@ import torch
 
 from eventkubric.data import geometry, sampling
 from eventkubric.data.augment import NORMALIZE_MODES, ViewChange, add_noise, normalize_channels
-from eventkubric.data.representations import (event_histogram, mixed_density_from_arrays, nested_counts,
-                                              voxel_grid)
+from eventkubric.data.representations import (histogram_from_weights, nested_counts, nested_splat,
+                                              voxel_from_weights)
 from eventkubric.data.sample_file import (EventSlices, SampleMeta, event_indices, open_sample, read_meta,
                                           read_tracks)
 from eventkubric.data.splits import read_split
@@ -30,12 +30,25 @@ REPRESENTATIONS = ("mixed_density", "voxel_grid", "histogram")
 
 @dataclass
 class _Clip:
-    """One view of a sample before track selection: stack [S,C,H,W], tracks [S,N,2], visibility [S,N]."""
+    """One view of a sample before track selection: stack [S,C,h,w], tracks [S,N,2], visibility [S,N]."""
 
     stack: np.ndarray
     tracks: np.ndarray
     visibility: np.ndarray
     num_events: np.ndarray
+
+
+@dataclass
+class _Read:
+    """What one pass over the sample file yields: sizes, frames, events of all windows, all tracks."""
+
+    meta: SampleMeta
+    frames: np.ndarray
+    windows: list[tuple[int, int]]
+    twin_windows: list[tuple[int, int]]
+    events: EventSlices
+    tracks: np.ndarray
+    visibility: np.ndarray
 
 
 class EventKubricDataset(torch.utils.data.Dataset):
@@ -44,8 +57,9 @@ class EventKubricDataset(torch.utils.data.Dataset):
     Item keys (tensors): representations [S,C,H,W] f32, tracks [S,N,2] f32 (x, y), visibility [S,N] f32,
     queries [N,3] f32 (step, x, y), track_mask [N] f32, num_events [S] i64, frames [S] i64,
     timestamps [S] i64 (us), index i64; with `with_twin` also twin_representations, twin_tracks,
-    twin_visibility, twin_queries, twin_num_events, twin_time_index [S] i64 (item step of each twin
-    step) and twin_rotation i64 (counter-clockwise quarter turns). Track k of the twin is track k.
+    twin_visibility, twin_queries, twin_track_mask, twin_num_events, twin_time_index [S] i64 (item step
+    of each twin step) and twin_rotation i64 (counter-clockwise quarter turns). Track k of the twin is
+    track k of the item.
     """
 
     def __init__(self, root: str | Path, split: str = "train", *, num_steps: int = 24,
@@ -63,7 +77,7 @@ class EventKubricDataset(torch.utils.data.Dataset):
                 raise ConfigError(f"{name} must be >= 1, got {value}")
         if not 0 <= flip_prob <= 1 or noise_std < 0:
             raise ConfigError(f"need 0 <= flip_prob <= 1 and noise_std >= 0, got {flip_prob}, {noise_std}")
-        if crop_size is not None and min(crop_size) < 1:
+        if crop_size is not None and (len(crop_size) != 2 or min(crop_size) < 1):
             raise ConfigError(f"crop_size must be two positive ints (height, width), got {crop_size}")
         self.root = Path(root)
         self.split = split
@@ -94,31 +108,39 @@ class EventKubricDataset(torch.utils.data.Dataset):
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
         index, path = self.entries[i]
         rng = stage_rng(self.seed, index, f"data/epoch{self.epoch}")
-        clip, twin, meta, frames = self._read(path)
-        height, width = meta.height, meta.width
-        view = ViewChange.draw(rng, height, width, self._crop(path, height, width), self.flip_prob)
-        clips = [self._moved(clip, view)]
-        if twin is not None:
+        read = self._read(path)
+        meta = read.meta
+        view = ViewChange.draw(rng, meta.height, meta.width, self._crop(path, meta), self.flip_prob)
+        windows = [read.events.window(a, b) for a, b in read.windows]
+        clips = [self._clip(windows, read.tracks, read.visibility, view, meta)]
+        if self.with_twin:
+            t_end = int(meta.timestamps[-1])
+            twin_windows = [geometry.time_invert_events(read.events.window(a, b), t_end)
+                            for a, b in reversed(read.twin_windows)]
+            twin = self._clip(twin_windows, *geometry.time_invert_tracks(read.tracks, read.visibility),
+                              view, meta)
             turns = int(rng.integers(4)) if view.height == view.width else 2 * int(rng.integers(2))
-            clips.append(self._rotated(self._moved(twin, view), turns, view.height, view.width))
+            clips.append(_Clip(geometry.rotate_image(twin.stack, turns),
+                               geometry.rotate_points(twin.tracks, turns, view.height, view.width),
+                               twin.visibility, twin.num_events))
         chosen = sampling.choose_tracks(rng, clips[0].visibility, self.traj_per_sample)
-        item: dict[str, Any] = {"index": torch.tensor(index), "frames": torch.from_numpy(frames),
-                                "timestamps": torch.from_numpy(meta.timestamps[frames])}
-        for prefix, part in zip(("", "twin_"), clips):
-            item.update({prefix + k: v for k, v in self._finish(part, chosen, rng).items()})
-        if twin is not None:
+        item: dict[str, Any] = {"index": torch.tensor(index), "frames": torch.from_numpy(read.frames),
+                                "timestamps": torch.from_numpy(meta.timestamps[read.frames])}
+        for prefix, clip in zip(("", "twin_"), clips):
+            item.update({prefix + k: v for k, v in self._finish(clip, chosen, rng).items()})
+        if self.with_twin:
             item["twin_time_index"] = torch.arange(self.num_steps - 1, -1, -1)
             item["twin_rotation"] = torch.tensor(turns)
         return item
 
-    def _crop(self, path: Path, height: int, width: int) -> tuple[int, int] | None:
-        if self.crop_size is not None and (self.crop_size[0] > height or self.crop_size[1] > width):
-            raise ConfigError(f"crop_size {self.crop_size} exceeds the {height}x{width} images of {path}; "
-                              f"choose a crop no larger than the images")
+    def _crop(self, path: Path, meta: SampleMeta) -> tuple[int, int] | None:
+        if self.crop_size is not None and (self.crop_size[0] > meta.height or self.crop_size[1] > meta.width):
+            raise ConfigError(f"crop_size {self.crop_size} exceeds the {meta.height}x{meta.width} images of "
+                              f"{path}; choose a crop no larger than the images")
         return self.crop_size
 
-    def _read(self, path: Path) -> tuple[_Clip, _Clip | None, SampleMeta, np.ndarray]:
-        """The item's (and its twin's) stacks and tracks at the tracking frames, from one open file."""
+    def _read(self, path: Path) -> _Read:
+        """Event windows (item and twin) located via ms_to_idx, their events, and the tracks."""
         fields = ("x", "y", "t", "p") if self.representation == "voxel_grid" else ("x", "y", "p")
         with open_sample(path) as h5:
             meta = read_meta(h5, path)
@@ -128,60 +150,61 @@ class EventKubricDataset(torch.utils.data.Dataset):
             frames = sampling.tracking_frames(meta.num_frames, self.num_steps)
             times = meta.timestamps[frames]
             ends = event_indices(h5, times, "left")
-            starts = np.maximum(ends - self.num_events, 0)
-            ranges = list(zip(starts, ends))
+            windows = list(zip(np.maximum(ends - self.num_events, 0), ends))
+            twin_windows = []
             if self.with_twin:
-                twin_starts = event_indices(h5, times, "right")
-                twin_ends = np.minimum(twin_starts + self.num_events, meta.num_events)
-                ranges += list(zip(twin_starts, twin_ends))
-            slices = EventSlices(h5, ranges, fields)
+                starts = event_indices(h5, times, "right")
+                twin_windows = list(zip(starts, np.minimum(starts + self.num_events, meta.num_events)))
+            events = EventSlices(h5, windows + twin_windows, fields)
             tracks, visibility = read_tracks(h5, frames)
-        windows = [slices.window(a, b) for a, b in zip(starts, ends)]
-        clip = self._clip(windows, tracks, visibility, meta.height, meta.width)
-        twin = None
-        if self.with_twin:
-            t_end = int(meta.timestamps[-1])
-            twin_windows = [geometry.time_invert_events(slices.window(a, b), t_end)
-                            for a, b in zip(twin_starts[::-1], twin_ends[::-1])]
-            twin = self._clip(twin_windows, *geometry.time_invert_tracks(tracks, visibility),
-                              meta.height, meta.width)
-        return clip, twin, meta, frames
+        self._to_pixel_weights(events, meta)
+        return _Read(meta, frames, windows, twin_windows, events, tracks, visibility)
+
+    @staticmethod
+    def _to_pixel_weights(events: EventSlices, meta: SampleMeta) -> None:
+        """Replace x, y by flat pixel indices and p by float weights once for all windows."""
+        x, y = events.arrays.pop("x"), events.arrays.pop("y")
+        if len(x) and (int(x.max()) >= meta.width or int(y.max()) >= meta.height):
+            raise SampleError(f"{meta.path}: events lie outside the {meta.width}x{meta.height} image "
+                              f"(max x {x.max()}, max y {y.max()}); regenerate the sample")
+        index = y.astype(np.int32)
+        index *= meta.width
+        index += x
+        events.arrays["index"] = index
+        events.arrays["p"] = events.arrays["p"].astype(np.float32)
 
     def _clip(self, windows: list[dict[str, np.ndarray]], tracks: np.ndarray, visibility: np.ndarray,
-              height: int, width: int) -> _Clip:
-        stack = np.empty((len(windows), self.channels, height, width), np.float32)
+              view: ViewChange, meta: SampleMeta) -> _Clip:
+        """Representation per window, cropped/flipped by `view` and normalised one step at a time."""
+        stack = np.empty((len(windows), self.channels, view.height, view.width), np.float32)
+        in_place = view.keeps(meta.height, meta.width)
+        scratch = None if in_place else np.empty((self.channels, meta.height, meta.width), np.float32)
         for step, events in enumerate(windows):
-            stack[step] = self._represent(events, height, width)
-        counts = np.array([len(w["x"]) for w in windows], dtype=np.int64)
-        return _Clip(stack, tracks, visibility, counts)
+            target = stack[step] if in_place else scratch
+            self._represent(events, meta.height, meta.width, target)
+            if not in_place:
+                stack[step] = view.image(scratch)
+            normalize_channels(stack[step], self.normalize)
+        moved = view.points(tracks)
+        visible = visibility & geometry.inside_image(moved, view.height, view.width)
+        counts = np.array([len(w["index"]) for w in windows], dtype=np.int64)
+        return _Clip(stack, moved, visible, counts)
 
-    def _represent(self, events: dict[str, np.ndarray], height: int, width: int) -> np.ndarray:
+    def _represent(self, events: dict[str, np.ndarray], height: int, width: int, out: np.ndarray) -> None:
+        index, weight = events["index"][None], events["p"][None]
         if self.representation == "mixed_density":
-            return mixed_density_from_arrays(events["x"], events["y"], events["p"], height, width,
-                                             self.num_bins)
-        if self.representation == "voxel_grid":
-            return voxel_grid(events, height, width, self.num_bins)
-        return event_histogram(events, height, width)
-
-    @staticmethod
-    def _moved(clip: _Clip, view: ViewChange) -> _Clip:
-        tracks = view.points(clip.tracks)
-        visible = clip.visibility & geometry.inside_image(tracks, view.height, view.width)
-        return _Clip(view.image(clip.stack), tracks, visible, clip.num_events)
-
-    @staticmethod
-    def _rotated(clip: _Clip, turns: int, height: int, width: int) -> _Clip:
-        return _Clip(geometry.rotate_image(clip.stack, turns),
-                     geometry.rotate_points(clip.tracks, turns, height, width), clip.visibility,
-                     clip.num_events)
+            nested_splat(index, weight, self.num_bins, height, width, out=out)
+        elif self.representation == "voxel_grid":
+            out[:] = voxel_from_weights(index, weight, events["t"], self.num_bins, height, width)
+        else:
+            out[:] = histogram_from_weights(index, weight, height, width)
 
     def _finish(self, clip: _Clip, chosen: np.ndarray, rng: np.random.Generator) -> dict[str, torch.Tensor]:
-        """Normalise and noise the stack, gather and pad the chosen tracks, place queries; as tensors."""
-        stack = normalize_channels(clip.stack, self.normalize)
+        """Noise the stack, gather and pad the chosen tracks, place queries; as tensors."""
         per_channel = None
         if self.representation == "mixed_density":
             per_channel = np.stack([nested_counts(int(n), self.num_bins) for n in clip.num_events])
-        stack = add_noise(stack, rng, self.noise_std, per_channel)
+        stack = add_noise(clip.stack, rng, self.noise_std, per_channel)
         tracks, visible, mask = sampling.pad_tracks(clip.tracks[:, chosen], clip.visibility[:, chosen],
                                                     self.traj_per_sample)
         queries = sampling.first_visible_queries(tracks, visible)

@@ -62,12 +62,12 @@ def flip_points(points: np.ndarray, horizontal: bool, vertical: bool, height: in
 
 
 def flip_image(image: np.ndarray, horizontal: bool, vertical: bool) -> np.ndarray:
-    """numpy [..., H, W] mirrored to match `flip_points`."""
+    """numpy [..., H, W] mirrored to match `flip_points` (a view)."""
     if horizontal:
         image = image[..., ::-1]
     if vertical:
         image = image[..., ::-1, :]
-    return np.ascontiguousarray(image)
+    return image
 
 
 def inside_image(points: np.ndarray, height: int, width: int) -> np.ndarray:

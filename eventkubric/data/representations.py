@@ -1,6 +1,7 @@
 """Dense event representations: mixed-density stack, voxel grid and two-channel histogram.
 
-All three are bilinear splats done with one `numpy.bincount` per call (no Python loop over events).
+All three are bilinear splats done with `torch.Tensor.index_add_` into float32 planes (no Python loop
+over events; single-threaded inside DataLoader workers, so results do not depend on thread timing).
 Pixel convention of the data contract: the centre of pixel (column i, row j) is at (i, j), so an event at
 x = 3.0 lands entirely on column 3 and one at x = 3.25 puts 3/4 of its weight on column 3, 1/4 on 4.
 Integer coordinates (the `u2` ones of the sample file) take an exact one-pixel fast path.
@@ -18,14 +19,11 @@ import numpy as np
 
 from eventkubric.errors import InputError
 
-try:  # torch is only needed to accept and return tensors; the splats themselves are numpy
-    import torch
-except ImportError:  # pragma: no cover - torch is a declared dependency
-    torch = None
+import torch
 
 
 def _is_tensor(value: Any) -> bool:
-    return torch is not None and isinstance(value, torch.Tensor)
+    return isinstance(value, torch.Tensor)
 
 
 def event_fields(events: Any, names: tuple[str, ...] = ("x", "y", "p")) -> tuple[list[np.ndarray], bool]:
@@ -57,37 +55,48 @@ def _output(array: np.ndarray, as_tensor: bool) -> Any:
     return torch.from_numpy(array) if as_tensor else array
 
 
-def splat(x: np.ndarray, y: np.ndarray, weights: np.ndarray, channels: np.ndarray | None,
-          num_channels: int, height: int, width: int) -> np.ndarray:
-    """Bilinear splat of weighted points into float32 [num_channels, H, W]; corners off the image drop."""
-    size = height * width
+def pixel_weights(x: np.ndarray, y: np.ndarray, height: int,
+                  width: int) -> tuple[np.ndarray, np.ndarray]:
+    """Flat pixel indices [K, n] (int64) and bilinear weights [K, n] (float64) of n points.
+
+    K = 1 for integer coordinates (exactly one pixel), K = 4 corners otherwise; weights of corners off
+    the image are 0 (their index is clamped to 0 so bincount stays in range).
+    """
     if np.issubdtype(x.dtype, np.integer) and np.issubdtype(y.dtype, np.integer):
-        xi, yi = x.astype(np.int64), y.astype(np.int64)
-        keep = (xi >= 0) & (xi < width) & (yi >= 0) & (yi < height)
-        index = yi * width + xi
-        if channels is not None:
-            index += channels.astype(np.int64) * size
-        if not keep.all():
-            index, w = index[keep], weights[keep]
-        else:
-            w = weights
-        flat = np.bincount(index, weights=w, minlength=num_channels * size)
-        return flat.astype(np.float32).reshape(num_channels, height, width)
-    xf, yf = x.astype(np.float64), y.astype(np.float64)
-    x0, y0 = np.floor(xf), np.floor(yf)
-    fx, fy = xf - x0, yf - y0
-    x0, y0 = x0.astype(np.int64), y0.astype(np.int64)
-    offset = 0 if channels is None else channels.astype(np.int64) * size
-    indices, values = [], []
-    for dx, dy, w in ((0, 0, (1 - fx) * (1 - fy)), (1, 0, fx * (1 - fy)),
-                      (0, 1, (1 - fx) * fy), (1, 1, fx * fy)):
-        cx, cy = x0 + dx, y0 + dy
-        keep = (cx >= 0) & (cx < width) & (cy >= 0) & (cy < height) & (w > 0)
-        indices.append(((cy * width + cx) + offset)[keep])
-        values.append((w * weights)[keep])
-    flat = np.bincount(np.concatenate(indices), weights=np.concatenate(values),
-                       minlength=num_channels * size)
-    return flat.astype(np.float32).reshape(num_channels, height, width)
+        xi, yi = x.astype(np.int64)[None], y.astype(np.int64)[None]
+        weight = np.ones(xi.shape)
+    else:
+        xf, yf = np.asarray(x, np.float64), np.asarray(y, np.float64)
+        x0, y0 = np.floor(xf), np.floor(yf)
+        fx, fy = xf - x0, yf - y0
+        xi = x0.astype(np.int64) + np.array([0, 1, 0, 1])[:, None]
+        yi = y0.astype(np.int64) + np.array([0, 0, 1, 1])[:, None]
+        weight = np.stack([(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy])
+    inside = (xi >= 0) & (xi < width) & (yi >= 0) & (yi < height)
+    index = np.where(inside, yi * width + xi, 0)
+    return index, np.where(inside, weight, 0.0)
+
+
+def _flat(index: np.ndarray) -> torch.Tensor:
+    """Contiguous torch view (or copy, for reversed or strided slices) of flat pixel indices."""
+    index = np.ascontiguousarray(index).ravel()
+    if index.dtype not in (np.int32, np.int64):
+        index = index.astype(np.int64)
+    return torch.from_numpy(index)
+
+
+def _weights(weight: np.ndarray) -> torch.Tensor:
+    return torch.from_numpy(np.ascontiguousarray(weight, dtype=np.float32).ravel())
+
+
+def splat(index: np.ndarray, weight: np.ndarray, channel: np.ndarray | None, num_channels: int,
+          height: int, width: int) -> np.ndarray:
+    """Sum weights [K, n] at flat pixel indices [K, n] of channel [n] into float32 [C, H, W]."""
+    size = height * width
+    flat_index = index if channel is None else index + channel.astype(np.int64)[None] * size
+    out = torch.zeros(num_channels * size, dtype=torch.float32)
+    out.index_add_(0, _flat(flat_index), _weights(weight))
+    return out.numpy().reshape(num_channels, height, width)
 
 
 def nested_counts(num_events: int, num_bins: int) -> np.ndarray:
@@ -95,20 +104,27 @@ def nested_counts(num_events: int, num_bins: int) -> np.ndarray:
     return np.array([num_events >> c for c in range(num_bins)], dtype=np.int64)
 
 
-def mixed_density_from_arrays(x: np.ndarray, y: np.ndarray, p: np.ndarray, height: int, width: int,
-                              num_bins: int = 10) -> np.ndarray:
-    """Mixed-density stack of all given events (most recent last), the array-level core of the contract.
+def nested_splat(index: np.ndarray, weight: np.ndarray, num_bins: int, height: int, width: int,
+                 out: np.ndarray | None = None) -> np.ndarray:
+    """Mixed-density stack from per-event pixel indices/weights [K, n] (most recent event last).
 
-    Each event is splatted once into the innermost channel that holds it; the nested channels are then a
-    reverse cumulative sum, so the cost is one bincount however many channels there are.
+    Channel c holds the last floor(n / 2^c) events. Each event is added once, into the innermost
+    channel that holds it; channel c starts as a copy of channel c+1. Writes into `out` when given.
     """
-    counts = nested_counts(len(x), num_bins)
-    lengths = counts - np.append(counts[1:], 0)
-    # oldest events first: segment 0 (in channel 0 only) ... segment B-1 (in every channel)
-    segments = np.repeat(np.arange(num_bins, dtype=np.int64), lengths)
-    start = len(x) - counts[0]
-    parts = splat(x[start:], y[start:], p[start:].astype(np.float64), segments, num_bins, height, width)
-    return np.cumsum(parts[::-1], axis=0)[::-1].copy()
+    n = index.shape[1]
+    out = np.empty((num_bins, height, width), np.float32) if out is None else out
+    planes = torch.from_numpy(out).view(num_bins, height * width)
+    counts = nested_counts(n, num_bins)
+    inner = 0
+    for c in range(num_bins - 1, -1, -1):
+        begin, end = n - counts[c], n - inner
+        if c == num_bins - 1:
+            planes[c].zero_()
+        else:
+            planes[c].copy_(planes[c + 1])
+        planes[c].index_add_(0, _flat(index[:, begin:end]), _weights(weight[:, begin:end]))
+        inner = counts[c]
+    return out
 
 
 def _check_common(height: int, width: int, num_bins: int, num_events: int | None) -> None:
@@ -134,7 +150,8 @@ def mixed_density_stack(events: Any, height: int, width: int, num_bins: int = 10
     _check_common(height, width, num_bins, num_events)
     arrays, as_tensor = event_fields(events)
     x, y, p = _most_recent(arrays, num_events)
-    return _output(mixed_density_from_arrays(x, y, p, height, width, num_bins), as_tensor)
+    index, weight = pixel_weights(x, y, height, width)
+    return _output(nested_splat(index, weight * p, num_bins, height, width), as_tensor)
 
 
 def voxel_grid(events: Any, height: int, width: int, num_bins: int = 5,
@@ -145,19 +162,24 @@ def voxel_grid(events: Any, height: int, width: int, num_bins: int = 5,
     _check_common(height, width, num_bins, num_events)
     arrays, as_tensor = event_fields(events, ("x", "y", "t", "p"))
     x, y, t, p = _most_recent(arrays, num_events)
+    index, weight = pixel_weights(x, y, height, width)
+    return _output(voxel_from_weights(index, weight * p, t, num_bins, height, width), as_tensor)
+
+
+def voxel_from_weights(index: np.ndarray, weight: np.ndarray, t: np.ndarray, num_bins: int,
+                       height: int, width: int) -> np.ndarray:
+    """Voxel grid from pixel indices/polarity-signed weights [K, n] and times [n]."""
     if len(t) == 0:
-        return _output(np.zeros((num_bins, height, width), np.float32), as_tensor)
-    t = t.astype(np.float64)
+        return np.zeros((num_bins, height, width), np.float32)
+    t = np.asarray(t, np.float64)
     span = t[-1] - t[0]
     tn = (num_bins - 1) * (t - t[0]) / span if span > 0 else np.zeros_like(t)
     b0 = np.minimum(np.floor(tn).astype(np.int64), num_bins - 1)
     ft = tn - b0
     b1 = np.minimum(b0 + 1, num_bins - 1)
-    pol = p.astype(np.float64)
-    grid = splat(np.concatenate([x, x]), np.concatenate([y, y]),
-                 np.concatenate([pol * (1 - ft), pol * ft]), np.concatenate([b0, b1]),
-                 num_bins, height, width)
-    return _output(grid, as_tensor)
+    return splat(np.concatenate([index, index], axis=1),
+                 np.concatenate([weight * (1 - ft), weight * ft], axis=1),
+                 np.concatenate([b0, b1]), num_bins, height, width)
 
 
 def event_histogram(events: Any, height: int, width: int, num_events: int | None = None) -> Any:
@@ -165,5 +187,12 @@ def event_histogram(events: Any, height: int, width: int, num_events: int | None
     _check_common(height, width, 2, num_events)
     arrays, as_tensor = event_fields(events)
     x, y, p = _most_recent(arrays, num_events)
-    channel = (np.asarray(p) < 0).astype(np.int64)
-    return _output(splat(x, y, np.ones(len(x)), channel, 2, height, width), as_tensor)
+    index, weight = pixel_weights(x, y, height, width)
+    return _output(histogram_from_weights(index, weight * np.sign(p), height, width), as_tensor)
+
+
+def histogram_from_weights(index: np.ndarray, weight: np.ndarray, height: int, width: int) -> np.ndarray:
+    """Two-channel histogram from pixel indices and polarity-signed weights [K, n]: channel 0 sums the
+    positive events, channel 1 the magnitude of the negative ones."""
+    negative = (weight < 0).any(axis=0).astype(np.int64)
+    return splat(index, np.abs(weight), negative, 2, height, width)
