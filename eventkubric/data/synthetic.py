@@ -92,3 +92,31 @@ def random_sample(rng: np.random.Generator, num_events: int, num_tracks: int, *,
     points = start + velocity * np.arange(num_frames)[None, :, None]
     inside = ((points >= 0) & (points <= [width - 1, height - 1])).all(axis=2)
     return events, points.astype(np.float32), inside
+
+
+def dot_tracks(num_tracks: int, num_frames: int) -> np.ndarray:
+    """Tracks [N, T, 2] moving about a pixel per frame, at distinct positions 0.2 px off a pixel centre."""
+    n = np.arange(num_tracks)[:, None]
+    k = np.arange(num_frames)[None, :]
+    return np.stack([2 + 3 * n + k, 2 + n + k // 2], axis=-1).astype(np.float32) + 0.2
+
+
+def dot_events(points: np.ndarray, fps: float = 48.0, offset_us: int = 50) -> np.ndarray:
+    """Events that sit exactly on the tracks [N, T, 2]: per frame k and track, a +1 event offset_us
+    before frame k and a -1 event offset_us after it (inside the clip), at the track's pixel at frame k.
+
+    So the most recent events before frame k, and the earliest after it, mark where the tracks are at
+    frame k: independent evidence for the pixel convention, time alignment and the time-inverted twin.
+    """
+    num_tracks, num_frames, _ = points.shape
+    times = frame_times(num_frames, fps)
+    parts = []
+    for k in range(num_frames):
+        pixel = np.rint(points[:, k]).astype(np.uint16)
+        for t, polarity in ((times[k] - offset_us, 1), (times[k] + offset_us, -1)):
+            if 0 <= t <= times[-1]:
+                part = np.empty(num_tracks, EVENT_DTYPE)
+                part["x"], part["y"], part["t"], part["p"] = pixel[:, 0], pixel[:, 1], t, polarity
+                parts.append(part)
+    events = np.concatenate(parts)
+    return events[np.argsort(events["t"], kind="stable")]
