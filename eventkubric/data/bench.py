@@ -1,5 +1,6 @@
 """`eventkubric bench loader`: items per second of EventKubricDataset, in-process on one core and through
-a DataLoader with 2 workers, on a synthetic sample file written to a temporary folder.
+a DataLoader with 2 workers, on a synthetic sample file written to a temporary folder. Besides wall-clock
+rates it reports items per CPU second (all processes), the per-core figure on a shared machine.
 
 Full size: 512x512, 96 frames, 24 tracking steps of 10-channel mixed-density stacks with N_e = 400,000
 and enough uniformly scattered events (24 x N_e) that the windows barely overlap, i.e. nearly every event
@@ -9,6 +10,7 @@ of the file is read and splatted. quick: 128x128 and N_e = 25,000.
 from __future__ import annotations
 
 import os
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -39,16 +41,30 @@ def _make_root(root: Path, size: int, num_events: int, steps: int, num_items: in
     return len(events)
 
 
-def _items_per_second(dataset: EventKubricDataset, workers: int, warmup: int, measured: int) -> float:
+def _cpu_seconds() -> float:
+    """CPU time of this process and of its joined children (DataLoader workers)."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+def _throughput(dataset: EventKubricDataset, workers: int, warmup: int) -> tuple[float, float]:
+    """(items per wall second after `warmup` items, items per CPU second over all items) for one pass.
+
+    The CPU figure counts every process involved, workers included, so it stays meaningful on a busy
+    machine where wall-clock rates mostly measure the other jobs.
+    """
     loader = torch.utils.data.DataLoader(dataset, batch_size=1, num_workers=workers,
                                          worker_init_fn=_one_thread if workers else None)
+    cpu_start = _cpu_seconds()
     start = None
-    for count, _batch in enumerate(loader, start=1):
+    iterator = iter(loader)
+    for count, _batch in enumerate(iterator, start=1):
         if count == warmup:
             start = time.perf_counter()
-        if count == warmup + measured:
-            break
-    return measured / (time.perf_counter() - start)
+    wall = time.perf_counter() - start
+    del iterator, _batch  # joins the workers so their CPU time is counted
+    return (len(dataset) - warmup) / wall, len(dataset) / (_cpu_seconds() - cpu_start)
 
 
 def run_benchmark(quick: bool = False) -> dict[str, Any]:
@@ -60,11 +76,11 @@ def run_benchmark(quick: bool = False) -> dict[str, Any]:
     try:
         with tempfile.TemporaryDirectory(prefix="ek-bench-loader-") as tmp:
             root = Path(tmp)
-            total = _make_root(root, size, num_events, steps, warmup + measured + 2)
+            total = _make_root(root, size, num_events, steps, warmup + measured)
             dataset = EventKubricDataset(root, "train", num_steps=steps, num_events=num_events,
                                          num_bins=bins)
-            one_core = _items_per_second(dataset, 0, warmup, measured)
-            two_workers = _items_per_second(dataset, 2, warmup, measured)
+            one_core, one_core_cpu = _throughput(dataset, 0, warmup)
+            two_workers, two_workers_cpu = _throughput(dataset, 2, warmup)
             item = dataset[0]
     finally:
         torch.set_num_threads(threads)
@@ -73,7 +89,8 @@ def run_benchmark(quick: bool = False) -> dict[str, Any]:
         "events_in_file": total, "events_used_per_item": int(item["num_events"].sum()),
         "item_megabytes": round(sum(v.numel() * v.element_size() for v in item.values()) / 1e6, 1),
         "items_per_s_1core": round(one_core, 3), "items_per_s_2workers": round(two_workers, 3),
+        "items_per_cpu_s_1core": round(one_core_cpu, 3), "items_per_cpu_s_2workers": round(two_workers_cpu, 3),
         "target_items_per_s_per_core": TARGET_ITEMS_PER_S_PER_CORE,
-        "meets_target_1core": bool(one_core >= TARGET_ITEMS_PER_S_PER_CORE),
+        "meets_target_per_cpu_s": bool(one_core_cpu >= TARGET_ITEMS_PER_S_PER_CORE),
         "cpu_count": os.cpu_count(), "load_average_1min": round(os.getloadavg()[0], 2), "quick": quick,
     }

@@ -116,7 +116,7 @@ class EventSlices:
         for name in fields:
             parts = [h5[f"events/{name}"][a:b] for a, b in self._blocks]
             dtype = h5[f"events/{name}"].dtype
-            self.arrays[name] = np.concatenate(parts) if parts else np.zeros(0, dtype)
+            self.arrays[name] = parts[0] if len(parts) == 1 else np.concatenate(parts or [np.zeros(0, dtype)])
 
     def window(self, start: int, end: int) -> dict[str, np.ndarray]:
         """Views of the events with file indices [start, end), which must lie inside one requested range."""
