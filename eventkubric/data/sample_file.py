@@ -10,9 +10,9 @@ from pathlib import Path
 from typing import Iterator
 
 import h5py
+import hdf5plugin  # noqa: F401  (registers the Blosc filter the sample files use)
 import numpy as np
 
-from eventkubric.dataset import h5io  # noqa: F401  (registers the Blosc filter through hdf5plugin)
 from eventkubric.errors import SampleError
 
 REQUIRED = ("events/x", "events/y", "events/t", "events/p", "events/ms_to_idx", "frames/timestamps",
