@@ -53,7 +53,8 @@ def _throughput(dataset: EventKubricDataset, workers: int, warmup: int) -> tuple
     The CPU figure counts every process involved, workers included, so it stays meaningful on a busy
     machine where wall-clock rates mostly measure the other jobs.
     """
-    loader = torch.utils.data.DataLoader(dataset, batch_size=1, num_workers=workers,
+    # in process: items as the dataset returns them; with workers: batches of one, as training gets them
+    loader = torch.utils.data.DataLoader(dataset, batch_size=1 if workers else None, num_workers=workers,
                                          worker_init_fn=_one_thread if workers else None)
     cpu_start = _cpu_seconds()
     start = None

@@ -17,6 +17,7 @@ import torch
 
 from eventkubric.data import geometry, sampling
 from eventkubric.data.augment import NORMALIZE_MODES, ViewChange, add_noise, normalize_channels
+from eventkubric.data.buffers import BufferPool
 from eventkubric.data.representations import (histogram_from_weights, nested_counts, nested_splat,
                                               voxel_from_weights)
 from eventkubric.data.sample_file import (EventSlices, SampleMeta, event_indices, open_sample, read_meta,
@@ -87,6 +88,7 @@ class EventKubricDataset(torch.utils.data.Dataset):
         self.crop_size = tuple(crop_size) if crop_size is not None else None
         self.flip_prob, self.noise_std, self.seed = flip_prob, noise_std, seed
         self.epoch = 0
+        self._pool: BufferPool | None = None
         self.entries = read_split(self.root, split)
         missing = [path for _, path in self.entries if not path.is_file()]
         if missing:
@@ -104,6 +106,15 @@ class EventKubricDataset(torch.utils.data.Dataset):
 
     def __len__(self) -> int:
         return len(self.entries)
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickled for spawned workers without the (large, process-private) buffer pool."""
+        return {**self.__dict__, "_pool": None}
+
+    def _buffer(self, shape: tuple[int, ...]) -> np.ndarray:
+        if self._pool is None:
+            self._pool = BufferPool()
+        return self._pool.empty(shape)
 
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
         index, path = self.entries[i]
@@ -176,9 +187,9 @@ class EventKubricDataset(torch.utils.data.Dataset):
     def _clip(self, windows: list[dict[str, np.ndarray]], tracks: np.ndarray, visibility: np.ndarray,
               view: ViewChange, meta: SampleMeta) -> _Clip:
         """Representation per window, cropped/flipped by `view` and normalised one step at a time."""
-        stack = np.empty((len(windows), self.channels, view.height, view.width), np.float32)
+        stack = self._buffer((len(windows), self.channels, view.height, view.width))
         in_place = view.keeps(meta.height, meta.width)
-        scratch = None if in_place else np.empty((self.channels, meta.height, meta.width), np.float32)
+        scratch = None if in_place else self._buffer((self.channels, meta.height, meta.width))
         for step, events in enumerate(windows):
             target = stack[step] if in_place else scratch
             self._represent(events, meta.height, meta.width, target)

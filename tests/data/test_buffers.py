@@ -1,0 +1,37 @@
+"""Recycled item buffers are reused only when no tensor or view made from them is alive."""
+
+import numpy as np
+import torch
+
+from eventkubric.data import EventKubricDataset
+from eventkubric.data.buffers import BufferPool
+from eventkubric.data.synthetic import dot_events, dot_tracks, random_sample
+
+
+def test_pool_reuses_only_idle_arrays():
+    pool = BufferPool()
+    first = pool.empty((3, 4))
+    tensor = torch.from_numpy(first)
+    del first
+    assert pool.empty((3, 4)) is not pool._free[(3, 4)][0]  # the tensor still holds it
+    view = tensor[1:]
+    del tensor
+    assert pool.empty((3, 4)) is not pool._free[(3, 4)][0]  # so does a view of the tensor
+    del view
+    assert pool.empty((3, 4)) is pool._free[(3, 4)][0]
+    assert pool.empty((2, 2)).shape == (2, 2)
+
+
+def test_held_items_are_never_overwritten(make_root):
+    points = dot_tracks(6, 12)
+    dots = (dot_events(points), points, np.ones(points.shape[:2], bool))
+    noise = random_sample(np.random.default_rng(0), 4000, 20, height=32, width=32, num_frames=12)
+    root = make_root({0: dots, 1: noise}, (32, 32))
+    dataset = EventKubricDataset(root, "train", num_steps=4, num_events=500, traj_per_sample=6)
+    held = dataset[0]["representations"]
+    expected = held.clone()
+    others = [dataset[1]["representations"] for _ in range(4)]  # more items than the pool keeps
+    assert torch.equal(held, expected)
+    assert all(torch.equal(other, others[0]) for other in others)
+    del held, others
+    assert torch.equal(dataset[0]["representations"], expected)
