@@ -1,7 +1,7 @@
 """Dense event representations: mixed-density stack, voxel grid and two-channel histogram.
 
-All three are bilinear splats done with `torch.Tensor.index_add_` into float32 planes (no Python loop
-over events; single-threaded inside DataLoader workers, so results do not depend on thread timing).
+All three are bilinear splats done with `torch.Tensor.index_add_` into float32 planes, no Python loop
+over events.
 Pixel convention of the data contract: the centre of pixel (column i, row j) is at (i, j), so an event at
 x = 3.0 lands entirely on column 3 and one at x = 3.25 puts 3/4 of its weight on column 3, 1/4 on 4.
 Integer coordinates (the `u2` ones of the sample file) take an exact one-pixel fast path.
@@ -16,10 +16,9 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+import torch
 
 from eventkubric.errors import InputError
-
-import torch
 
 
 def _is_tensor(value: Any) -> bool:
@@ -60,7 +59,7 @@ def pixel_weights(x: np.ndarray, y: np.ndarray, height: int,
     """Flat pixel indices [K, n] (int64) and bilinear weights [K, n] (float64) of n points.
 
     K = 1 for integer coordinates (exactly one pixel), K = 4 corners otherwise; weights of corners off
-    the image are 0 (their index is clamped to 0 so bincount stays in range).
+    the image are 0 (their index is clamped to 0 so index_add_ stays in range).
     """
     if np.issubdtype(x.dtype, np.integer) and np.issubdtype(y.dtype, np.integer):
         xi, yi = x.astype(np.int64)[None], y.astype(np.int64)[None]

@@ -35,3 +35,16 @@ def test_held_items_are_never_overwritten(make_root):
     assert all(torch.equal(other, others[0]) for other in others)
     del held, others
     assert torch.equal(dataset[0]["representations"], expected)
+
+
+def test_dataset_pickles_without_its_buffers(make_root):
+    """Spawned DataLoader workers receive the dataset pickled: without the pool it stays small."""
+    import pickle
+
+    points = dot_tracks(6, 12)
+    root = make_root({0: (dot_events(points), points, np.ones(points.shape[:2], bool))}, (32, 32))
+    dataset = EventKubricDataset(root, "train", num_steps=4, num_events=6)
+    item = dataset[0]
+    payload = pickle.dumps(dataset)
+    assert len(payload) < item["representations"].numel() * 4
+    assert torch.equal(pickle.loads(payload)[0]["representations"], item["representations"])
