@@ -1,7 +1,7 @@
 """Split files: `ROOT/splits/<split>.txt` lists the split's samples, one per line.
 
-A line is a sample index (`3`), a file stem (`sample_000003`) or a file name (`sample_000003.h5`); blank
-lines and text after `#` are ignored. Each names `ROOT/samples/sample_XXXXXX.h5` (six digits).
+A line is a sample index (`3`), a file stem (`sample_000003`) or a file name (`sample_000003.h5`, with
+or without a folder such as `samples/`); blank lines and text after `#` are ignored. Each names `ROOT/samples/sample_XXXXXX.h5` (six digits).
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ def read_split(root: Path, split: str) -> list[tuple[int, Path]]:
         text = raw.split("#", 1)[0].strip()
         if not text:
             continue
-        match = LINE.match(text)
+        match = LINE.match(text.replace("\\", "/").rsplit("/", 1)[-1])
         if match is None:
             raise DatasetError(f"{split_file}:{number}: '{text}' is not a sample index (3) or name "
                                f"(sample_000003); fix or delete the line")

@@ -103,7 +103,7 @@ def test_track_sampling_keeps_visible_tracks_and_first_visible_queries(make_root
     visible[2, [2, 5]] = False          # hidden at steps 0 and 1 -> query at step 2
     visible[3, 5:] = False              # visible at step 0 only
     root = make_root({0: (dot_events(points), points, visible)}, (32, 32))
-    item = dots(root, traj_per_sample=8)[0]
+    item = dots(root, traj_per_sample=8, with_twin=True)[0]
     mask = item["track_mask"].bool()
     assert int(mask.sum()) == NUM_TRACKS - 1          # padded to 8 with 3 masked tracks
     assert not item["visibility"][:, ~mask].any()
@@ -115,10 +115,13 @@ def test_track_sampling_keeps_visible_tracks_and_first_visible_queries(make_root
     assert 0 not in chosen and set(chosen) == {1, 2, 3, 4, 5}
     assert item["queries"][chosen[1], 0] == 2 and item["queries"][chosen[2], 0] == 2
     assert item["queries"][chosen[3], 0] == 0 and item["queries"][chosen[4], 0] == 0
-    for track, n in chosen.items():
-        step = int(item["queries"][n, 0])
-        np.testing.assert_allclose(item["queries"][n, 1:], item["tracks"][step, n])
-        assert item["visibility"][step, n] == 1
+    for prefix in ("", "twin_"):
+        for track, n in chosen.items():
+            step = int(item[prefix + "queries"][n, 0])
+            np.testing.assert_allclose(item[prefix + "queries"][n, 1:], item[prefix + "tracks"][step, n])
+            assert item[prefix + "visibility"][step, n] == 1
+    # in the twin's reversed time the last visible step of the item comes first
+    assert item["twin_queries"][chosen[1], 0] == 0 and item["twin_queries"][chosen[3], 0] == 3
 
 
 def test_sample_without_visible_tracks_gives_an_all_masked_item(make_root):

@@ -18,10 +18,11 @@ def dot_sample():
 def test_split_lines_accept_indices_stems_and_names(make_root):
     sample = dot_sample()
     root = make_root({3: sample, 12: sample, 7: sample}, (32, 32),
-                     {"val": "# validation\n3\n\nsample_000012\nsample_000007.h5  # trailing note\n"})
+                     {"val": "# validation\n3\n\nsample_000012\nsample_000007.h5  # trailing note\n"
+                             "samples/sample_000003.h5\n"})
     dataset = EventKubricDataset(root, "val", num_steps=4, num_events=6)
-    assert [index for index, _ in dataset.entries] == [3, 12, 7]
-    assert [int(dataset[i]["index"]) for i in range(3)] == [3, 12, 7]
+    assert [index for index, _ in dataset.entries] == [3, 12, 7, 3]
+    assert [int(dataset[i]["index"]) for i in range(4)] == [3, 12, 7, 3]
 
 
 def test_bad_split_line_and_missing_split_file_raise_dataset_error(make_root):
