@@ -1,0 +1,96 @@
+"""`eventkubric bench loader`: items per second of EventKubricDataset, in-process on one core and through
+a DataLoader with 2 workers, on a synthetic sample file written to a temporary folder. Besides wall-clock
+rates it reports items per CPU second (all processes), the per-core figure on a shared machine.
+
+Full size: 512x512, 96 frames, 24 tracking steps of 10-channel mixed-density stacks with N_e = 400,000
+and enough uniformly scattered events (24 x N_e) that the windows barely overlap, i.e. nearly every event
+of the file is read and splatted. quick: 128x128 and N_e = 25,000.
+"""
+
+from __future__ import annotations
+
+import os
+import resource
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from eventkubric.data.dataset import EventKubricDataset
+from eventkubric.data.synthetic import random_sample, write_sample_file
+from eventkubric.seeding import stage_rng
+
+TARGET_ITEMS_PER_S_PER_CORE = 2.0
+
+
+def _one_thread(_worker_id: int = 0) -> None:
+    torch.set_num_threads(1)
+
+
+def _make_root(root: Path, size: int, num_events: int, steps: int, num_items: int) -> int:
+    rng = stage_rng(0, 0, "bench-loader")
+    events, points, visible = random_sample(rng, num_events * steps, 2048, height=size, width=size,
+                                            num_frames=96)
+    write_sample_file(root / "samples" / "sample_000000.h5", events, points, visible, height=size,
+                      width=size, compression_level=5)
+    (root / "splits").mkdir()
+    (root / "splits" / "train.txt").write_text("0\n" * num_items)
+    return len(events)
+
+
+def _cpu_seconds() -> float:
+    """CPU time of this process and of its joined children (DataLoader workers)."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+def _throughput(dataset: EventKubricDataset, workers: int, warmup: int) -> tuple[float, float]:
+    """(items per wall second after `warmup` items, items per CPU second over all items) for one pass.
+
+    The CPU figure counts every process involved, workers included, so it stays meaningful on a busy
+    machine where wall-clock rates mostly measure the other jobs.
+    """
+    # in process: items as the dataset returns them; with workers: batches of one, as training gets them
+    loader = torch.utils.data.DataLoader(dataset, batch_size=1 if workers else None, num_workers=workers,
+                                         worker_init_fn=_one_thread if workers else None)
+    cpu_start = _cpu_seconds()
+    start = None
+    iterator = iter(loader)
+    for count, _batch in enumerate(iterator, start=1):
+        if count == warmup:
+            start = time.perf_counter()
+    wall = time.perf_counter() - start
+    del iterator, _batch  # joins the workers so their CPU time is counted
+    return (len(dataset) - warmup) / wall, len(dataset) / (_cpu_seconds() - cpu_start)
+
+
+def run_benchmark(quick: bool = False) -> dict[str, Any]:
+    """Loader throughput figures as a JSON-able dict."""
+    size, num_events = (128, 25_000) if quick else (512, 400_000)
+    steps, bins, warmup, measured = 24, 10, 2, (4 if quick else 6)
+    threads = torch.get_num_threads()
+    _one_thread()
+    try:
+        with tempfile.TemporaryDirectory(prefix="ek-bench-loader-") as tmp:
+            root = Path(tmp)
+            total = _make_root(root, size, num_events, steps, warmup + measured)
+            dataset = EventKubricDataset(root, "train", num_steps=steps, num_events=num_events,
+                                         num_bins=bins)
+            one_core, one_core_cpu = _throughput(dataset, 0, warmup)
+            two_workers, two_workers_cpu = _throughput(dataset, 2, warmup)
+            item = dataset[0]
+    finally:
+        torch.set_num_threads(threads)
+    return {
+        "height": size, "width": size, "num_steps": steps, "num_bins": bins, "num_events": num_events,
+        "events_in_file": total, "events_used_per_item": int(item["num_events"].sum()),
+        "item_megabytes": round(sum(v.numel() * v.element_size() for v in item.values()) / 1e6, 1),
+        "items_per_s_1core": round(one_core, 3), "items_per_s_2workers": round(two_workers, 3),
+        "items_per_cpu_s_1core": round(one_core_cpu, 3), "items_per_cpu_s_2workers": round(two_workers_cpu, 3),
+        "target_items_per_s_per_core": TARGET_ITEMS_PER_S_PER_CORE,
+        "meets_target_per_cpu_s": bool(one_core_cpu >= TARGET_ITEMS_PER_S_PER_CORE),
+        "cpu_count": os.cpu_count(), "load_average_1min": round(os.getloadavg()[0], 2), "quick": quick,
+    }
