@@ -82,7 +82,8 @@ def paper_estimate(preview: dict, cores: int) -> dict:
 
 def run_benchmark(quick: bool) -> dict:
     plan = {"smoke": 2} if quick else {"smoke": 4, "preview": 2}
-    result: dict = {"cores": len(os.sched_getaffinity(0)), "quick": quick}
+    result: dict = {"cores": len(os.sched_getaffinity(0)), "quick": quick,
+                    "load_average_at_start": round(os.getloadavg()[0], 2)}
     with tempfile.TemporaryDirectory(prefix="eventkubric-bench-") as tmp:
         for preset, count in plan.items():
             runs = {w: measure(preset, count, w, Path(tmp) / f"{preset}-{w}") for w in (1, 2)}
@@ -91,6 +92,7 @@ def run_benchmark(quick: bool) -> dict:
                               "speedup_2_vs_1": round(runs[1]["wall_s"] / runs[2]["wall_s"], 3),
                               "post_render_over_render": round(
                                   sum(stages[s] for s in POST_RENDER) / max(stages["render"], 1e-9), 4)}
+    result["load_average_at_end"] = round(os.getloadavg()[0], 2)  # a shared machine makes figures noisy
     if "preview" in result:
         result["post_render_target_met"] = result["preview"]["post_render_over_render"] < 0.25
         result["paper_estimate"] = paper_estimate(result["preview"]["workers_1"], result["cores"])
