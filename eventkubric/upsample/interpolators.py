@@ -1,0 +1,138 @@
+"""Interpolators behind one interface: frames at fractions t in (0,1) of an interval, in linear radiance.
+
+- `rife` (default): the RIFE HDv3 network estimates flows and a fusion mask on a tone-mapped copy of the
+  pair (see `radiometry`); those flows and that mask are applied to the LINEAR frames, so the blend is a
+  convex combination of real radiance samples and stays linear. The network's refinement residual, which
+  lives in the tone domain, is applied through the tone curve: out = inverse(forward(blend) + residual).
+  Because the curve is logarithmic, the residual acts as a bounded relative gain rather than an additive
+  offset, and highlights above the pair's white point are never clipped.
+- `flow`: both frames forward-splatted to time t along the exact rendered flows (frame k with t * its
+  forward flow, frame k+1 with (1 - t) * its backward flow) with a depth z-buffer; where both land, the
+  nearer surface wins and equal depths are cross-faded; holes fall back to the cross-fade.
+- `linear`: the cross-fade (1 - t) * I_k + t * I_{k+1}, the baseline.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from typing import Protocol, Sequence
+
+import numpy as np
+import torch
+
+from eventkubric.config import UpsampleConfig
+from eventkubric.errors import ConfigError
+from eventkubric.upsample.radiometry import LogToneMap, white_point
+from eventkubric.upsample.rife import RIFE, backward_warp
+from eventkubric.upsample.splat import DEPTH_TOLERANCE, forward_splat
+
+
+@dataclass
+class FramePair:
+    """One interval: radiance [H,W,3] of both ends, the flows between them [H,W,2], depths [H,W]."""
+
+    radiance0: np.ndarray
+    radiance1: np.ndarray
+    forward_flow0: np.ndarray | None = None  # at frame k, pointing to frame k+1
+    backward_flow1: np.ndarray | None = None  # at frame k+1, pointing to frame k
+    depth0: np.ndarray | None = None
+    depth1: np.ndarray | None = None
+
+
+class Interpolator(Protocol):
+    needs_depth: bool
+
+    def __call__(self, pair: FramePair, fractions: Sequence[float]) -> np.ndarray:
+        """[len(fractions),H,W,3] float32 linear radiance at the given fractions of the interval."""
+
+
+def resolve_device(name: str) -> torch.device:
+    if name == "cpu" or (name == "auto" and not torch.cuda.is_available()):
+        return torch.device("cpu")
+    if not torch.cuda.is_available():
+        raise ConfigError("upsample.device is 'gpu' but torch sees no CUDA GPU; set it to 'auto' or 'cpu'")
+    return torch.device("cuda")
+
+
+def _tensor(array: np.ndarray, device: torch.device) -> torch.Tensor:
+    return torch.from_numpy(np.ascontiguousarray(array, dtype=np.float32)).to(device)
+
+
+def _chw(array: np.ndarray, device: torch.device) -> torch.Tensor:
+    return _tensor(array, device).permute(2, 0, 1)[None]
+
+
+def _hwc(batch: torch.Tensor) -> np.ndarray:
+    return batch.permute(0, 2, 3, 1).float().cpu().numpy()
+
+
+class LinearInterpolator:
+    needs_depth = False
+
+    def __init__(self, device: torch.device):
+        self.device = device
+
+    def __call__(self, pair: FramePair, fractions: Sequence[float]) -> np.ndarray:
+        t = _tensor(np.asarray(fractions), self.device).view(-1, 1, 1, 1)
+        return _hwc((1 - t) * _chw(pair.radiance0, self.device) + t * _chw(pair.radiance1, self.device))
+
+
+class FlowInterpolator:
+    needs_depth = True
+
+    def __init__(self, device: torch.device):
+        self.device = device
+
+    def __call__(self, pair: FramePair, fractions: Sequence[float]) -> np.ndarray:
+        img0, img1 = _tensor(pair.radiance0, self.device), _tensor(pair.radiance1, self.device)
+        flow0, flow1 = _tensor(pair.forward_flow0, self.device), _tensor(pair.backward_flow1, self.device)
+        depth0, depth1 = _tensor(pair.depth0, self.device), _tensor(pair.depth1, self.device)
+        out = []
+        for t in fractions:
+            a = forward_splat(img0, flow0, depth0, t)
+            b = forward_splat(img1, flow1, depth1, 1 - t)
+            blend = (1 - t) * a.image + t * b.image
+            use_a = a.covered & (~b.covered | (a.depth < b.depth * (1 - DEPTH_TOLERANCE)))
+            use_b = b.covered & (~a.covered | (b.depth < a.depth * (1 - DEPTH_TOLERANCE)))
+            frame = torch.where(use_a[..., None], a.image, torch.where(use_b[..., None], b.image, blend))
+            hole = ~(a.covered | b.covered)
+            frame = torch.where(hole[..., None], (1 - t) * img0 + t * img1, frame)
+            out.append(frame.cpu().numpy())
+        return np.stack(out)
+
+
+@functools.lru_cache(maxsize=2)
+def _network(device: torch.device) -> RIFE:
+    """The installed network, loaded once per process and device."""
+    return RIFE.from_checkpoint(device=device)
+
+
+class RifeInterpolator:
+    needs_depth = False
+
+    def __init__(self, device: torch.device, net: RIFE | None = None):
+        self.device = device
+        self.net = net or _network(device)
+
+    @torch.no_grad()
+    def __call__(self, pair: FramePair, fractions: Sequence[float]) -> np.ndarray:
+        lin0, lin1 = _chw(pair.radiance0, self.device), _chw(pair.radiance1, self.device)
+        curve = LogToneMap(white_point(lin0, lin1))
+        b = len(fractions)
+        tone0 = curve.network_input(lin0).expand(b, -1, -1, -1)
+        tone1 = curve.network_input(lin1).expand(b, -1, -1, -1)
+        est = self.net.estimate(tone0, tone1, _tensor(np.asarray(fractions), self.device))
+        warped0 = backward_warp(lin0.expand(b, -1, -1, -1), est.flow[:, :2])
+        warped1 = backward_warp(lin1.expand(b, -1, -1, -1), est.flow[:, 2:4])
+        blend = warped0 * est.mask + warped1 * (1 - est.mask)
+        return _hwc(curve.inverse(curve.forward(blend) + est.residual))
+
+
+INTERPOLATORS = {"rife": RifeInterpolator, "flow": FlowInterpolator, "linear": LinearInterpolator}
+
+
+def make_interpolator(name: str, cfg: UpsampleConfig) -> Interpolator:
+    if name not in INTERPOLATORS:
+        raise ConfigError(f"unknown interpolator '{name}'; choose one of {sorted(INTERPOLATORS)}")
+    return INTERPOLATORS[name](resolve_device(cfg.device))

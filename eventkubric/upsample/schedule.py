@@ -1,0 +1,51 @@
+"""The adaptive schedule: how many sub-intervals each frame interval needs so nothing moves > max_motion_px.
+
+Between rendered frames k and k+1 every pixel moves by at most M = max(|forward flow of k|, |backward flow
+of k+1|) pixels (both directions, so surfaces that appear or disappear in the interval are counted).
+Splitting the interval into n = max(1, ceil(M / max_motion_px)) equal steps keeps every step within the
+bound for motion that is linear over the interval. Unlike vid2e's bisection this is a closed form, so it
+always terminates, and n = 1 for an interval where nothing moves more than the bound.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+
+from eventkubric.config import UpsampleConfig
+from eventkubric.errors import InputError
+
+log = logging.getLogger(__name__)
+
+
+def max_motion(forward_flow: np.ndarray, backward_flow: np.ndarray) -> float:
+    """Largest displacement (pixels) in the two [H,W,2] flows of one interval."""
+    peak = 0.0
+    for name, flow in (("forward_flow", forward_flow), ("backward_flow", backward_flow)):
+        flow = np.asarray(flow, dtype=np.float32)
+        if flow.ndim != 3 or flow.shape[-1] != 2:
+            raise InputError(f"{name} must be [H,W,2] (dx, dy), got shape {flow.shape}")
+        if not np.all(np.isfinite(flow)):
+            raise InputError(f"{name} holds NaN or infinite values; the render must give finite flow everywhere")
+        peak = max(peak, float(np.sqrt((flow.astype(np.float64) ** 2).sum(-1)).max(initial=0.0)))
+    return peak
+
+
+def subframe_count(motion_px: float, cfg: UpsampleConfig, interval_us: int, label: str = "") -> int:
+    """n = max(1, ceil(motion / max_motion_px)), capped by `max_subframes` (warned) and by whole microseconds."""
+    needed = max(1, math.ceil(motion_px / cfg.max_motion_px))
+    cap = min(cfg.max_subframes, interval_us)
+    if needed > cap:
+        log.warning("interval %s moves %.1f px and needs %d sub-frames; capped at %d, so consecutive frames "
+                    "move up to %.2f px (raise upsample.max_subframes to keep the %.2f px bound)", label,
+                    motion_px, needed, cap, motion_px / cap, cfg.max_motion_px)
+        return cap
+    return needed
+
+
+def subframe_times(t0_us: int, t1_us: int, n: int) -> np.ndarray:
+    """The n - 1 integer-us timestamps strictly between t0 and t1 that split the interval into n steps."""
+    steps = np.arange(1, n, dtype=np.int64)
+    return t0_us + (steps * (t1_us - t0_us) + n // 2) // n
