@@ -176,8 +176,14 @@ class UpsampleConfig:
     max_subframes: int = 64
     device: str = "auto"
     batch_size: int = 4
+    rife_scale: float = 1.0  # RIFE flow-pyramid scale: 1 as trained, 2 finer (small images), 0.5 coarser
+    rife_mode: str = "midpoint"  # midpoint: one network pass per interval | per_frame: one per frame
 
     def check(self, key: str) -> None:
+        if self.rife_mode not in ("midpoint", "per_frame"):
+            _fail(f"{key}.rife_mode", f"must be 'midpoint' or 'per_frame', got '{self.rife_mode}'")
+        if self.rife_scale not in (0.25, 0.5, 1.0, 2.0, 4.0):
+            _fail(f"{key}.rife_scale", f"must be one of 0.25, 0.5, 1, 2, 4, got {self.rife_scale}")
         if self.interpolator not in ("rife", "flow", "linear"):
             _fail(f"{key}.interpolator", f"must be 'rife', 'flow' or 'linear', got '{self.interpolator}'")
         _check_positive(f"{key}.max_motion_px", self.max_motion_px)

@@ -58,12 +58,12 @@ def doubled_pair(frames: Mapping[str, Any], j: int) -> tuple[FramePair, np.ndarr
 
 
 def evaluate_interpolators(frames_2x: Mapping[str, Any], names: Sequence[str] = ("rife", "flow", "linear"),
-                           device: str = "auto") -> dict[str, dict[str, float]]:
+                           cfg: UpsampleConfig | None = None) -> dict[str, dict[str, float]]:
     """Per interpolator: mean sRGB PSNR (dB), mean log-luminance MAE and seconds per interpolated frame."""
     timestamps = read_timestamps(frames_2x)
     if len(timestamps) < 3:
         raise InputError(f"need at least 3 frames at 2x rate to drop and rebuild one, got {len(timestamps)}")
-    cfg = UpsampleConfig(device=device)
+    cfg = cfg or UpsampleConfig()
     interpolators = {name: make_interpolator(name, cfg) for name in names}
     scores: dict[str, dict[str, list[float]]] = {name: {"psnr": [], "logmae": [], "sec": []} for name in names}
     for j in range((len(timestamps) - 1) // 2):

@@ -23,8 +23,8 @@ import torch
 
 from eventkubric.config import UpsampleConfig
 from eventkubric.errors import ConfigError
-from eventkubric.upsample.radiometry import LogToneMap, white_point
-from eventkubric.upsample.rife import RIFE, backward_warp
+from eventkubric.upsample.radiometry import LogToneMap
+from eventkubric.upsample.rife import RIFE, Estimate, backward_warp
 from eventkubric.upsample.splat import DEPTH_TOLERANCE, forward_splat
 
 
@@ -70,8 +70,8 @@ def _hwc(batch: torch.Tensor) -> np.ndarray:
 class LinearInterpolator:
     needs_depth = False
 
-    def __init__(self, device: torch.device):
-        self.device = device
+    def __init__(self, cfg: UpsampleConfig):
+        self.device = resolve_device(cfg.device)
 
     def __call__(self, pair: FramePair, fractions: Sequence[float]) -> np.ndarray:
         t = _tensor(np.asarray(fractions), self.device).view(-1, 1, 1, 1)
@@ -81,8 +81,8 @@ class LinearInterpolator:
 class FlowInterpolator:
     needs_depth = True
 
-    def __init__(self, device: torch.device):
-        self.device = device
+    def __init__(self, cfg: UpsampleConfig):
+        self.device = resolve_device(cfg.device)
 
     def __call__(self, pair: FramePair, fractions: Sequence[float]) -> np.ndarray:
         img0, img1 = _tensor(pair.radiance0, self.device), _tensor(pair.radiance1, self.device)
@@ -108,25 +108,66 @@ def _network(device: torch.device) -> RIFE:
     return RIFE.from_checkpoint(device=device)
 
 
+def motion_at(motion: torch.Tensor, dt: torch.Tensor, iterations: int = 3) -> torch.Tensor:
+    """The interval's motion field [B,2,H,W], given on the mid-time grid, re-gridded to time 0.5 - dt.
+
+    A surface at p at time t sits at p + dt * V at mid-time, V being its motion there, so the motion at p
+    is the fixed point of V_t(p) = V(p + dt * V_t(p)); a few iterations converge for smooth motion.
+    """
+    moved = motion
+    for _ in range(iterations):
+        moved = backward_warp(motion, dt * moved)
+    return moved
+
+
 class RifeInterpolator:
     needs_depth = False
 
-    def __init__(self, device: torch.device, net: RIFE | None = None):
-        self.device = device
-        self.net = net or _network(device)
+    def __init__(self, cfg: UpsampleConfig, net: RIFE | None = None):
+        self.device = resolve_device(cfg.device)
+        self.scale = cfg.rife_scale
+        self.mode = cfg.rife_mode
+        self.net = net or _network(self.device)
+        self._midpoint: tuple[FramePair, Estimate] | None = None
 
     @torch.no_grad()
     def __call__(self, pair: FramePair, fractions: Sequence[float]) -> np.ndarray:
         lin0, lin1 = _chw(pair.radiance0, self.device), _chw(pair.radiance1, self.device)
-        curve = LogToneMap(white_point(lin0, lin1))
-        b = len(fractions)
+        curve = LogToneMap(lin0, lin1)
+        t = _tensor(np.asarray(fractions), self.device).view(-1, 1, 1, 1)
+        if self.mode == "per_frame":
+            return _hwc(self._per_frame(lin0, lin1, curve, t))
+        return _hwc(self._from_midpoint(pair, lin0, lin1, curve, t))
+
+    def _estimate(self, lin0: torch.Tensor, lin1: torch.Tensor, curve: LogToneMap, t: torch.Tensor) -> Estimate:
+        b = t.shape[0]
         tone0 = curve.network_input(lin0).expand(b, -1, -1, -1)
         tone1 = curve.network_input(lin1).expand(b, -1, -1, -1)
-        est = self.net.estimate(tone0, tone1, _tensor(np.asarray(fractions), self.device))
+        return self.net.estimate(tone0, tone1, t.view(-1), self.scale)
+
+    def _per_frame(self, lin0: torch.Tensor, lin1: torch.Tensor, curve: LogToneMap, t: torch.Tensor) -> torch.Tensor:
+        """One network pass per frame; the tone-domain residual applied through the tone curve."""
+        est = self._estimate(lin0, lin1, curve, t)
+        b = t.shape[0]
         warped0 = backward_warp(lin0.expand(b, -1, -1, -1), est.flow[:, :2])
         warped1 = backward_warp(lin1.expand(b, -1, -1, -1), est.flow[:, 2:4])
         blend = warped0 * est.mask + warped1 * (1 - est.mask)
-        return _hwc(curve.inverse(curve.forward(blend) + est.residual))
+        return curve.inverse(curve.forward(blend) + est.residual)
+
+    def _from_midpoint(self, pair: FramePair, lin0: torch.Tensor, lin1: torch.Tensor, curve: LogToneMap, t: torch.Tensor) -> torch.Tensor:
+        """One network pass per interval at t = 0.5; every frame from its flows and visibility mask."""
+        if self._midpoint is None or self._midpoint[0] is not pair:
+            half = torch.full((1, 1, 1, 1), 0.5, device=self.device)
+            self._midpoint = (pair, self._estimate(lin0, lin1, curve, half))
+        mid = self._midpoint[1]
+        b = t.shape[0]
+        dt = 0.5 - t
+        motion_t = motion_at((mid.flow[:, 2:4] - mid.flow[:, :2]).expand(b, -1, -1, -1), dt)
+        visible0 = backward_warp(mid.mask.expand(b, -1, -1, -1), dt * motion_t)
+        weight0 = (1 - t) * visible0 / ((1 - t) * visible0 + t * (1 - visible0)).clamp_min(1e-6)
+        warped0 = backward_warp(lin0.expand(b, -1, -1, -1), -t * motion_t)
+        warped1 = backward_warp(lin1.expand(b, -1, -1, -1), (1 - t) * motion_t)
+        return warped0 * weight0 + warped1 * (1 - weight0)
 
 
 INTERPOLATORS = {"rife": RifeInterpolator, "flow": FlowInterpolator, "linear": LinearInterpolator}
@@ -135,4 +176,4 @@ INTERPOLATORS = {"rife": RifeInterpolator, "flow": FlowInterpolator, "linear": L
 def make_interpolator(name: str, cfg: UpsampleConfig) -> Interpolator:
     if name not in INTERPOLATORS:
         raise ConfigError(f"unknown interpolator '{name}'; choose one of {sorted(INTERPOLATORS)}")
-    return INTERPOLATORS[name](resolve_device(cfg.device))
+    return INTERPOLATORS[name](cfg)

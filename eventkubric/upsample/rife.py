@@ -37,7 +37,8 @@ SKIPPED_PREFIXES = {"block_tea.": "training-only distillation teacher (needs the
 BLOCK_WIDTHS = (192, 128, 96, 64)
 BLOCK_SCALES = (8, 4, 2, 1)
 CONTEXT_WIDTHS = (16, 32, 64, 128)
-PAD_MULTIPLE = 32  # block0 works at 1/8 of the image and downsamples 4x more
+PAD_MULTIPLE = 32  # block0 works at 1/8 of the image and downsamples 4x more; the U-Net needs 16
+SCALES = (0.25, 0.5, 1.0, 2.0, 4.0)
 
 
 def conv(cin: int, cout: int, stride: int = 1) -> nn.Sequential:
@@ -86,7 +87,7 @@ class IFBlock(nn.Module):
         self.convblock = nn.Sequential(*(conv(width, width) for _ in range(8)))
         self.lastconv = nn.ConvTranspose2d(width, 5, 4, 2, 1)
 
-    def forward(self, x: torch.Tensor, flow: torch.Tensor | None, scale: int) -> tuple[torch.Tensor, torch.Tensor]:
+    def forward(self, x: torch.Tensor, flow: torch.Tensor | None, scale: float) -> tuple[torch.Tensor, torch.Tensor]:
         x = resize(x, 1.0 / scale)
         if flow is not None:
             x = torch.cat((x, resize(flow, 1.0 / scale) / scale), 1)
@@ -179,23 +180,31 @@ class RIFE(nn.Module):
     def device(self) -> torch.device:
         return self.block0.lastconv.weight.device
 
-    def estimate(self, img0: torch.Tensor, img1: torch.Tensor, t: float | torch.Tensor) -> Estimate:
-        """Run the network on [B,3,H,W] images of any size (replicate-padded to a multiple of 32)."""
+    def estimate(self, img0: torch.Tensor, img1: torch.Tensor, t: float | torch.Tensor,
+                 scale: float = 1.0) -> Estimate:
+        """Run the network on [B,3,H,W] images of any size (replicate-padded, then cropped back).
+
+        `scale` shifts the flow pyramid: 1 is the trained setting (levels at 1/8 .. 1/1), 2 runs every level
+        at twice the resolution (finer flow for small images and small motion), 0.5 at half (large motion).
+        """
+        if scale not in SCALES:
+            raise InputError(f"RIFE scale must be one of {SCALES}, got {scale}")
         if img0.ndim != 4 or img0.shape[1] != 3 or img0.shape != img1.shape:
             raise InputError(f"RIFE needs two [B,3,H,W] images of equal shape, got {tuple(img0.shape)} "
                              f"and {tuple(img1.shape)}")
         b, _, h, w = img0.shape
-        pad_h, pad_w = -h % PAD_MULTIPLE, -w % PAD_MULTIPLE
+        multiple = int(max(16, PAD_MULTIPLE / scale))
+        pad_h, pad_w = -h % multiple, -w % multiple
         pair = F.pad(torch.cat((img0, img1), 1), (0, pad_w, 0, pad_h), mode="replicate")
         img0, img1 = pair[:, :3], pair[:, 3:]
         tmap = _timestep(t, b, img0).expand(b, 1, *img0.shape[2:])
         flow = mask = warped0 = warped1 = None
-        for i, scale in enumerate(BLOCK_SCALES):
+        for i, level in enumerate(BLOCK_SCALES):
             block = getattr(self, f"block{i}")
             if flow is None:
-                flow, mask = block(torch.cat((img0, img1, tmap), 1), None, scale)
+                flow, mask = block(torch.cat((img0, img1, tmap), 1), None, level / scale)
             else:
-                d_flow, d_mask = block(torch.cat((warped0, warped1, tmap, mask), 1), flow, scale)
+                d_flow, d_mask = block(torch.cat((warped0, warped1, tmap, mask), 1), flow, level / scale)
                 flow, mask = flow + d_flow, mask + d_mask
             warped0 = backward_warp(img0, flow[:, :2])
             warped1 = backward_warp(img1, flow[:, 2:4])
@@ -206,8 +215,9 @@ class RIFE(nn.Module):
         crop = (slice(None), slice(None), slice(0, h), slice(0, w))
         return Estimate(flow[crop], mask[crop], warped0[crop], warped1[crop], residual[crop])
 
-    def forward(self, img0: torch.Tensor, img1: torch.Tensor, t: float | torch.Tensor) -> torch.Tensor:
-        est = self.estimate(img0, img1, t)
+    def forward(self, img0: torch.Tensor, img1: torch.Tensor, t: float | torch.Tensor,
+                scale: float = 1.0) -> torch.Tensor:
+        est = self.estimate(img0, img1, t, scale)
         return torch.clamp(est.merged() + est.residual, 0.0, 1.0)
 
     @classmethod

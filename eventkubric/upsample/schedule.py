@@ -18,6 +18,7 @@ from eventkubric.config import UpsampleConfig
 from eventkubric.errors import InputError
 
 log = logging.getLogger(__name__)
+ROUNDING = 1e-6  # float32 flows: a motion of exactly 1 px may read 1.0000001 and must still give n = 1
 
 
 def max_motion(forward_flow: np.ndarray, backward_flow: np.ndarray) -> float:
@@ -35,7 +36,7 @@ def max_motion(forward_flow: np.ndarray, backward_flow: np.ndarray) -> float:
 
 def subframe_count(motion_px: float, cfg: UpsampleConfig, interval_us: int, label: str = "") -> int:
     """n = max(1, ceil(motion / max_motion_px)), capped by `max_subframes` (warned) and by whole microseconds."""
-    needed = max(1, math.ceil(motion_px / cfg.max_motion_px))
+    needed = max(1, math.ceil(motion_px / cfg.max_motion_px - ROUNDING))
     cap = min(cfg.max_subframes, interval_us)
     if needed > cap:
         log.warning("interval %s moves %.1f px and needs %d sub-frames; capped at %d, so consecutive frames "
