@@ -53,18 +53,26 @@ def _interpolated_fps(frames: h5py.Group, cfg: Config) -> tuple[int, float]:
     return interpolated, round(interpolated / seconds, 2)
 
 
-def throughput(cfg: Config, folder: Path, size: int, num_frames: int) -> dict[str, float]:
-    """Stream a scene rendered at size^2 through every interpolator (and both RIFE modes)."""
+# (interpolator, RIFE mode, sub-frame cap): RIFE's per-frame mode costs one network pass per frame, so
+# a few frames measure its rate; the others stream the interval's full schedule.
+SPEED_RUNS = (("rife", "midpoint", 64), ("flow", "midpoint", 64), ("linear", "midpoint", 64),
+              ("rife", "per_frame", 8))
+
+
+def throughput(cfg: Config, folder: Path, size: int) -> dict[str, float]:
+    """Stream one rendered interval at size^2 through every interpolator (and both RIFE modes)."""
     path = folder / f"speed_{size}.h5"
-    render_frames(cfg, path, size, num_frames, cfg.render.fps, samples=4)
+    render_frames(cfg, path, size, num_frames=2, fps=cfg.render.fps, samples=4)
     with h5py.File(path) as f:
         frames = f["frames"]
-        result = {"max_flow_px": round(float(np.linalg.norm(frames["forward_flow"][:], axis=-1).max()), 2)}
-        for name, mode in [(name, "midpoint") for name in INTERPOLATORS] + [("rife", "per_frame")]:
+        result: dict[str, float] = {
+            "max_flow_px": round(float(np.linalg.norm(frames["forward_flow"][:], axis=-1).max()), 2)}
+        for name, mode, cap in SPEED_RUNS:
             run_cfg = copy.deepcopy(cfg)
             run_cfg.upsample.interpolator, run_cfg.upsample.rife_mode = name, mode
+            run_cfg.upsample.max_subframes = cap
             key = f"rife_{mode}" if name == "rife" else name
-            result["interpolated_frames"], result[f"fps_{key}"] = _interpolated_fps(frames, run_cfg)
+            result[f"frames_{key}"], result[f"fps_{key}"] = _interpolated_fps(frames, run_cfg)
     return result
 
 
@@ -87,6 +95,6 @@ def run_benchmark(quick: bool = False) -> dict:
             result[f"log_luminance_mae_{name}"] = round(score["log_luminance_mae"], 4)
         result["rebuilt_frames"] = scores["rife"]["frames"]
         for size in (256,) if quick else (256, 512):
-            for key, value in throughput(cfg, folder, size, num_frames=3).items():
+            for key, value in throughput(cfg, folder, size).items():
                 result[f"speed_{size}_{key}"] = value
     return result
