@@ -78,7 +78,8 @@ def throughput(cfg: Config, folder: Path, size: int) -> dict[str, float]:
 
 def run_benchmark(quick: bool = False) -> dict:
     cfg = load_config("smoke")
-    result: dict = {"device": str(resolve_device(cfg.upsample.device)), "torch_threads": torch.get_num_threads(),
+    result: dict = {"device": str(resolve_device(cfg.upsample.device)),
+                    "torch_threads": torch.get_num_threads(),
                     "rife_mode": cfg.upsample.rife_mode, "rife_scale": cfg.upsample.rife_scale}
     quality_size, quality_frames = (64, 5) if quick else (128, 9)
     with tempfile.TemporaryDirectory(prefix="eventkubric_bench_upsample_") as tmp:

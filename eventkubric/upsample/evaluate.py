@@ -65,7 +65,7 @@ def evaluate_interpolators(frames_2x: Mapping[str, Any], names: Sequence[str] = 
         raise InputError(f"need at least 3 frames at 2x rate to drop and rebuild one, got {len(timestamps)}")
     cfg = cfg or UpsampleConfig()
     interpolators = {name: make_interpolator(name, cfg) for name in names}
-    scores: dict[str, dict[str, list[float]]] = {name: {"psnr": [], "logmae": [], "sec": []} for name in names}
+    scores: dict[str, dict[str, list[float]]] = {n: {"psnr": [], "logmae": [], "sec": []} for n in names}
     for j in range((len(timestamps) - 1) // 2):
         pair, truth = doubled_pair(frames_2x, j)
         t0, tm, t1 = (int(timestamps[k]) for k in (2 * j, 2 * j + 1, 2 * j + 2))

@@ -20,6 +20,7 @@ from typing import Protocol, Sequence
 
 import numpy as np
 import torch
+from torch import Tensor
 
 from eventkubric.config import UpsampleConfig
 from eventkubric.errors import ConfigError
@@ -55,15 +56,15 @@ def resolve_device(name: str) -> torch.device:
     return torch.device("cuda")
 
 
-def _tensor(array: np.ndarray, device: torch.device) -> torch.Tensor:
+def _tensor(array: np.ndarray, device: torch.device) -> Tensor:
     return torch.from_numpy(np.ascontiguousarray(array, dtype=np.float32)).to(device)
 
 
-def _chw(array: np.ndarray, device: torch.device) -> torch.Tensor:
+def _chw(array: np.ndarray, device: torch.device) -> Tensor:
     return _tensor(array, device).permute(2, 0, 1)[None]
 
 
-def _hwc(batch: torch.Tensor) -> np.ndarray:
+def _hwc(batch: Tensor) -> np.ndarray:
     return batch.permute(0, 2, 3, 1).float().cpu().numpy()
 
 
@@ -108,7 +109,7 @@ def _network(device: torch.device) -> RIFE:
     return RIFE.from_checkpoint(device=device)
 
 
-def motion_at(motion: torch.Tensor, dt: torch.Tensor, iterations: int = 3) -> torch.Tensor:
+def motion_at(motion: Tensor, dt: Tensor, iterations: int = 3) -> Tensor:
     """The interval's motion field [B,2,H,W], given on the mid-time grid, re-gridded to time 0.5 - dt.
 
     A surface at p at time t sits at p + dt * V at mid-time, V being its motion there, so the motion at p
@@ -139,13 +140,13 @@ class RifeInterpolator:
             return _hwc(self._per_frame(lin0, lin1, curve, t))
         return _hwc(self._from_midpoint(pair, lin0, lin1, curve, t))
 
-    def _estimate(self, lin0: torch.Tensor, lin1: torch.Tensor, curve: LogToneMap, t: torch.Tensor) -> Estimate:
+    def _estimate(self, lin0: Tensor, lin1: Tensor, curve: LogToneMap, t: Tensor) -> Estimate:
         b = t.shape[0]
         tone0 = curve.network_input(lin0).expand(b, -1, -1, -1)
         tone1 = curve.network_input(lin1).expand(b, -1, -1, -1)
         return self.net.estimate(tone0, tone1, t.view(-1), self.scale)
 
-    def _per_frame(self, lin0: torch.Tensor, lin1: torch.Tensor, curve: LogToneMap, t: torch.Tensor) -> torch.Tensor:
+    def _per_frame(self, lin0: Tensor, lin1: Tensor, curve: LogToneMap, t: Tensor) -> Tensor:
         """One network pass per frame; the tone-domain residual applied through the tone curve."""
         est = self._estimate(lin0, lin1, curve, t)
         b = t.shape[0]
@@ -154,7 +155,8 @@ class RifeInterpolator:
         blend = warped0 * est.mask + warped1 * (1 - est.mask)
         return curve.inverse(curve.forward(blend) + est.residual)
 
-    def _from_midpoint(self, pair: FramePair, lin0: torch.Tensor, lin1: torch.Tensor, curve: LogToneMap, t: torch.Tensor) -> torch.Tensor:
+    def _from_midpoint(self, pair: FramePair, lin0: Tensor, lin1: Tensor, curve: LogToneMap,
+                       t: Tensor) -> Tensor:
         """One network pass per interval at t = 0.5; every frame from its flows and visibility mask."""
         if self._midpoint is None or self._midpoint[0] is not pair:
             half = torch.full((1, 1, 1, 1), 0.5, device=self.device)

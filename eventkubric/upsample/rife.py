@@ -28,7 +28,7 @@ from pathlib import Path
 
 import torch
 import torch.nn.functional as F
-from torch import nn
+from torch import Tensor, nn
 
 from eventkubric.errors import InputError, WeightsError
 
@@ -57,11 +57,11 @@ class DownPair(nn.Module):
         self.conv1 = conv(cin, cout, 2)
         self.conv2 = conv(cout, cout, 1)
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
+    def forward(self, x: Tensor) -> Tensor:
         return self.conv2(self.conv1(x))
 
 
-def backward_warp(image: torch.Tensor, flow: torch.Tensor) -> torch.Tensor:
+def backward_warp(image: Tensor, flow: Tensor) -> Tensor:
     """Sample `image` at p + flow(p) (bilinear, borders clamped); flow in pixels, (dx, dy) channels."""
     _, _, h, w = image.shape
     ys = torch.arange(h, device=image.device, dtype=image.dtype)
@@ -72,7 +72,7 @@ def backward_warp(image: torch.Tensor, flow: torch.Tensor) -> torch.Tensor:
     return F.grid_sample(image, grid, mode="bilinear", padding_mode="border", align_corners=True)
 
 
-def resize(x: torch.Tensor, factor: float) -> torch.Tensor:
+def resize(x: Tensor, factor: float) -> Tensor:
     if factor == 1:
         return x
     return F.interpolate(x, scale_factor=factor, mode="bilinear", align_corners=False)
@@ -87,7 +87,7 @@ class IFBlock(nn.Module):
         self.convblock = nn.Sequential(*(conv(width, width) for _ in range(8)))
         self.lastconv = nn.ConvTranspose2d(width, 5, 4, 2, 1)
 
-    def forward(self, x: torch.Tensor, flow: torch.Tensor | None, scale: float) -> tuple[torch.Tensor, torch.Tensor]:
+    def forward(self, x: Tensor, flow: Tensor | None, scale: float) -> tuple[Tensor, Tensor]:
         x = resize(x, 1.0 / scale)
         if flow is not None:
             x = torch.cat((x, resize(flow, 1.0 / scale) / scale), 1)
@@ -106,7 +106,7 @@ class ContextNet(nn.Module):
         for level in range(4):
             setattr(self, f"conv{level + 1}", DownPair(widths[level], widths[level + 1]))
 
-    def forward(self, image: torch.Tensor, flow: torch.Tensor) -> list[torch.Tensor]:
+    def forward(self, image: Tensor, flow: Tensor) -> list[Tensor]:
         features, x = [], image
         for level in range(4):
             x = getattr(self, f"conv{level + 1}")(x)
@@ -130,7 +130,7 @@ class RefineUNet(nn.Module):
         self.up3 = deconv(4 * c, c)
         self.conv = nn.Conv2d(c, 3, 3, 1, 1)
 
-    def forward(self, inputs: torch.Tensor, ctx0: list[torch.Tensor], ctx1: list[torch.Tensor]) -> torch.Tensor:
+    def forward(self, inputs: Tensor, ctx0: list[Tensor], ctx1: list[Tensor]) -> Tensor:
         d0 = self.down0(inputs)
         d1 = self.down1(torch.cat((d0, ctx0[0], ctx1[0]), 1))
         d2 = self.down2(torch.cat((d1, ctx0[1], ctx1[1]), 1))
@@ -146,17 +146,17 @@ class RefineUNet(nn.Module):
 class Estimate:
     """What the network says about time t: flows to both frames, fusion mask, warped frames, residual."""
 
-    flow: torch.Tensor  # [B,4,H,W]: (dx, dy) from t to frame 0, then to frame 1, pixels
-    mask: torch.Tensor  # [B,1,H,W] in (0,1): weight of warped frame 0
-    warped0: torch.Tensor
-    warped1: torch.Tensor
-    residual: torch.Tensor  # [B,3,H,W] in [-1,1], added to the blend in the network's [0,1] domain
+    flow: Tensor  # [B,4,H,W]: (dx, dy) from t to frame 0, then to frame 1, pixels
+    mask: Tensor  # [B,1,H,W] in (0,1): weight of warped frame 0
+    warped0: Tensor
+    warped1: Tensor
+    residual: Tensor  # [B,3,H,W] in [-1,1], added to the blend in the network's [0,1] domain
 
-    def merged(self) -> torch.Tensor:
+    def merged(self) -> Tensor:
         return self.warped0 * self.mask + self.warped1 * (1 - self.mask)
 
 
-def _timestep(t: float | torch.Tensor, batch: int, like: torch.Tensor) -> torch.Tensor:
+def _timestep(t: float | Tensor, batch: int, like: Tensor) -> Tensor:
     t = torch.as_tensor(t, dtype=like.dtype, device=like.device).reshape(-1)
     if t.numel() not in (1, batch):
         raise InputError(f"timestep has {t.numel()} values for a batch of {batch}; give one or one per image")
@@ -180,7 +180,7 @@ class RIFE(nn.Module):
     def device(self) -> torch.device:
         return self.block0.lastconv.weight.device
 
-    def estimate(self, img0: torch.Tensor, img1: torch.Tensor, t: float | torch.Tensor,
+    def estimate(self, img0: Tensor, img1: Tensor, t: float | Tensor,
                  scale: float = 1.0) -> Estimate:
         """Run the network on [B,3,H,W] images of any size (replicate-padded, then cropped back).
 
@@ -215,13 +215,14 @@ class RIFE(nn.Module):
         crop = (slice(None), slice(None), slice(0, h), slice(0, w))
         return Estimate(flow[crop], mask[crop], warped0[crop], warped1[crop], residual[crop])
 
-    def forward(self, img0: torch.Tensor, img1: torch.Tensor, t: float | torch.Tensor,
-                scale: float = 1.0) -> torch.Tensor:
+    def forward(self, img0: Tensor, img1: Tensor, t: float | Tensor,
+                scale: float = 1.0) -> Tensor:
         est = self.estimate(img0, img1, t, scale)
         return torch.clamp(est.merged() + est.residual, 0.0, 1.0)
 
     @classmethod
-    def from_checkpoint(cls, path: str | Path | None = None, device: str | torch.device | None = None) -> "RIFE":
+    def from_checkpoint(cls, path: str | Path | None = None,
+                        device: str | torch.device | None = None) -> "RIFE":
         """Build the network from `path` (None: the installed weights) on `device` (None: GPU if present)."""
         from eventkubric.upsample.weights import weights_path
 
@@ -240,8 +241,9 @@ def load_weights(net: nn.Module, path: Path) -> list[str]:
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises many types for a truncated or foreign file
-        raise WeightsError(f"'{path}' is not a readable RIFE checkpoint ({type(exc).__name__}); {fix}") from None
-    if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
+        kind = type(exc).__name__
+        raise WeightsError(f"'{path}' is not a readable RIFE checkpoint ({kind}); {fix}") from None
+    if not isinstance(state, dict) or not all(isinstance(v, Tensor) for v in state.values()):
         raise WeightsError(f"'{path}' is not a state dict of tensors; {fix}")
     own = net.state_dict()
     wanted, skipped, unexpected = {}, [], []

@@ -29,13 +29,14 @@ def max_motion(forward_flow: np.ndarray, backward_flow: np.ndarray) -> float:
         if flow.ndim != 3 or flow.shape[-1] != 2:
             raise InputError(f"{name} must be [H,W,2] (dx, dy), got shape {flow.shape}")
         if not np.all(np.isfinite(flow)):
-            raise InputError(f"{name} holds NaN or infinite values; the render must give finite flow everywhere")
+            raise InputError(f"{name} holds NaN or infinite values; the render must give finite flow "
+                             f"everywhere")
         peak = max(peak, float(np.sqrt((flow.astype(np.float64) ** 2).sum(-1)).max(initial=0.0)))
     return peak
 
 
 def subframe_count(motion_px: float, cfg: UpsampleConfig, interval_us: int, label: str = "") -> int:
-    """n = max(1, ceil(motion / max_motion_px)), capped by `max_subframes` (warned) and by whole microseconds."""
+    """n = max(1, ceil(motion / max_motion_px)), capped by `max_subframes` (warned) and by whole us."""
     needed = max(1, math.ceil(motion_px / cfg.max_motion_px - ROUNDING))
     cap = min(cfg.max_subframes, interval_us)
     if needed > cap:

@@ -30,8 +30,7 @@ def test_flow_interpolator_lets_the_nearer_surface_win(scene_2x):
     pair, truth = doubled_pair(scene_2x, 0)
     cfg = UpsampleConfig()
     square = make_interpolator("flow", cfg)(pair, [0.5])[0]
-    in_square = np.asarray(sliding_square(96, 96, 5, fps=96.0, background_velocity=(2.0, 0.5),
-                                          square_velocity=(-3.0, 2.0), square_size=32)["depth"][1]) == SQUARE_DEPTH
+    in_square = scene_2x["depth"][1] == SQUARE_DEPTH
     err = np.abs(np.log(square + 1e-3) - np.log(truth + 1e-3)).mean(-1)
     assert err[in_square].mean() < 0.02
     # the same flows with the depth order reversed put the background over the square: clearly wrong

@@ -82,7 +82,8 @@ def test_consecutive_output_frames_move_at_most_one_pixel(smoke_config, interpol
     times = np.array([t for t, _ in stream])
     assert len(stream) == 2 * 11 + 1 and np.all(np.diff(times) > 0) and times.dtype == np.int64
     ys, xs = np.mgrid[0:48, 0:48]
-    centroids = np.array([[(im[..., 0] * xs).sum(), (im[..., 0] * ys).sum()] / im[..., 0].sum() for _, im in stream])
+    centroids = np.array([[(im[..., 0] * xs).sum(), (im[..., 0] * ys).sum()] / im[..., 0].sum()
+                          for _, im in stream])
     steps = np.linalg.norm(np.diff(centroids, axis=0), axis=1)
     assert steps.max() <= 1.0 + 0.05, steps
     # and the spot is where the true motion puts it at every timestamp
