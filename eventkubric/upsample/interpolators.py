@@ -1,11 +1,20 @@
 """Interpolators behind one interface: frames at fractions t in (0,1) of an interval, in linear radiance.
 
 - `rife` (default): the RIFE HDv3 network estimates flows and a fusion mask on a tone-mapped copy of the
-  pair (see `radiometry`); those flows and that mask are applied to the LINEAR frames, so the blend is a
-  convex combination of real radiance samples and stays linear. The network's refinement residual, which
-  lives in the tone domain, is applied through the tone curve: out = inverse(forward(blend) + residual).
-  Because the curve is logarithmic, the residual acts as a bounded relative gain rather than an additive
-  offset, and highlights above the pair's white point are never clipped.
+  pair (see `radiometry`); those flows and that mask are applied to the LINEAR frames, so every output
+  pixel is a convex combination of real radiance samples and stays linear radiance (exposure-equivariant,
+  highlights above the tone curve's white point kept). Two modes:
+  - `midpoint` (default): one network pass per interval, at t = 0.5, where the network is most accurate
+    (with the published weights it degrades for t near 0 or 1: on a pure translation, about 0.6 px flow
+    error at t = 0.05, 0.02-0.25 px at t = 0.25, under 0.1 px at t = 0.5). The motion
+    V = F_0.5->1 - F_0.5->0 and the visibility mask are carried along V to each t (`motion_at`), frame 0
+    is sampled at -t V, frame 1 at (1 - t) V, and the two are weighted by time and visibility,
+    (1-t) v0 : t (1-v0) (as in Super SloMo).
+    The frames are exact at t = 0 and 1, smooth in t (no frame-to-frame flicker to turn into spurious
+    events) and cost one network pass per interval instead of one per frame. The refinement U-Net's
+    residual is a tone-domain correction for t = 0.5 only, so this mode does not use it.
+  - `per_frame`: one pass per output frame at its own t, and the residual applied through the tone curve,
+    out = inverse(forward(blend) + residual); the log curve makes it a bounded relative gain.
 - `flow`: both frames forward-splatted to time t along the exact rendered flows (frame k with t * its
   forward flow, frame k+1 with (1 - t) * its backward flow) with a depth z-buffer; where both land, the
   nearer surface wins and equal depths are cross-faded; holes fall back to the cross-fade.

@@ -19,6 +19,13 @@ and shapes:
 - `block_tea` (21 input channels): the privileged distillation teacher of the paper, which needs the
   ground-truth middle frame. It is a training-time device only, so its 32 tensors are NOT loaded (listed
   in `RIFE.skipped_keys`).
+
+The wiring was checked against the weights themselves: on a translated texture the estimated flows are
+within 0.35 px of the truth at t = 0.25 and 0.5 and the blended frame reaches ~50 dB (tests/upsample). Two
+limits were measured, not assumed: accuracy drops for t near 0 or 1 (the paper trains arbitrary-t models
+on t in [1/6, 5/6]), and the refinement residual lowers PSNR on clean translations (48 -> 40 dB) while
+raising it by 0.2-2 dB where objects occlude. The interpolator (`interpolators.RifeInterpolator`) is
+built around both.
 """
 
 from __future__ import annotations
