@@ -143,39 +143,39 @@ class RifeInterpolator:
     @torch.no_grad()
     def __call__(self, pair: FramePair, fractions: Sequence[float]) -> np.ndarray:
         lin0, lin1 = _chw(pair.radiance0, self.device), _chw(pair.radiance1, self.device)
-        curve = LogToneMap(lin0, lin1)
         t = _tensor(np.asarray(fractions), self.device).view(-1, 1, 1, 1)
         if self.mode == "per_frame":
-            return _hwc(self._per_frame(lin0, lin1, curve, t))
-        return _hwc(self._from_midpoint(pair, lin0, lin1, curve, t))
+            return _hwc(self._per_frame(lin0, lin1, t))
+        return _hwc(self._from_midpoint(pair, lin0, lin1, t))
 
-    def _estimate(self, lin0: Tensor, lin1: Tensor, curve: LogToneMap, t: Tensor) -> Estimate:
+    def _estimate(self, lin0: Tensor, lin1: Tensor, t: Tensor) -> tuple[LogToneMap, Estimate]:
+        """The network on the pair's tone-mapped copy, at the [B,1,1,1] times t."""
+        curve = LogToneMap(lin0, lin1)
         b = t.shape[0]
         tone0 = curve.network_input(lin0).expand(b, -1, -1, -1)
         tone1 = curve.network_input(lin1).expand(b, -1, -1, -1)
-        return self.net.estimate(tone0, tone1, t.view(-1), self.scale)
+        return curve, self.net.estimate(tone0, tone1, t.view(-1), self.scale)
 
-    def _per_frame(self, lin0: Tensor, lin1: Tensor, curve: LogToneMap, t: Tensor) -> Tensor:
+    def _per_frame(self, lin0: Tensor, lin1: Tensor, t: Tensor) -> Tensor:
         """One network pass per frame; the tone-domain residual applied through the tone curve."""
-        est = self._estimate(lin0, lin1, curve, t)
+        curve, est = self._estimate(lin0, lin1, t)
         b = t.shape[0]
         warped0 = backward_warp(lin0.expand(b, -1, -1, -1), est.flow[:, :2])
         warped1 = backward_warp(lin1.expand(b, -1, -1, -1), est.flow[:, 2:4])
         blend = warped0 * est.mask + warped1 * (1 - est.mask)
         return curve.inverse(curve.forward(blend) + est.residual)
 
-    def _from_midpoint(self, pair: FramePair, lin0: Tensor, lin1: Tensor, curve: LogToneMap,
-                       t: Tensor) -> Tensor:
+    def _from_midpoint(self, pair: FramePair, lin0: Tensor, lin1: Tensor, t: Tensor) -> Tensor:
         """One network pass per interval at t = 0.5; every frame from its flows and visibility mask."""
         if self._midpoint is None or self._midpoint[0] is not pair:
             half = torch.full((1, 1, 1, 1), 0.5, device=self.device)
-            self._midpoint = (pair, self._estimate(lin0, lin1, curve, half))
+            self._midpoint = (pair, self._estimate(lin0, lin1, half)[1])
         mid = self._midpoint[1]
         b = t.shape[0]
         dt = 0.5 - t
         motion_t = motion_at((mid.flow[:, 2:4] - mid.flow[:, :2]).expand(b, -1, -1, -1), dt)
         visible0 = backward_warp(mid.mask.expand(b, -1, -1, -1), dt * motion_t)
-        weight0 = (1 - t) * visible0 / ((1 - t) * visible0 + t * (1 - visible0)).clamp_min(1e-6)
+        weight0 = (1 - t) * visible0 / ((1 - t) * visible0 + t * (1 - visible0)).clamp_min(1e-12)
         warped0 = backward_warp(lin0.expand(b, -1, -1, -1), -t * motion_t)
         warped1 = backward_warp(lin1.expand(b, -1, -1, -1), (1 - t) * motion_t)
         return warped0 * weight0 + warped1 * (1 - weight0)
