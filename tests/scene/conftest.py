@@ -43,3 +43,14 @@ def transformed_vertices(mesh_path: str, scale: float, pose: np.ndarray) -> np.n
     """World coordinates of a render mesh under an object pose (scale first, then the rigid pose)."""
     mesh = trimesh.load(mesh_path, force="mesh", process=False)
     return (scale * np.asarray(mesh.vertices)) @ pose[:3, :3].T + pose[:3, 3]
+
+
+@pytest.fixture(scope="session")
+def solids_folder(tmp_path_factory):
+    """A cube and an off-centre cone (its centre of mass is not its bounding-box centre)."""
+    folder = tmp_path_factory.mktemp("user_solids")
+    trimesh.creation.box(extents=(1.0, 1.0, 1.0)).export(folder / "cube.obj")
+    cone = trimesh.creation.cone(radius=0.5, height=1.2, sections=32)
+    cone.apply_translation((1.0, 2.0, 3.0))
+    cone.export(folder / "cone.ply")
+    return folder

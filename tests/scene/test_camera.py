@@ -1,0 +1,96 @@
+"""Camera motions (Kubric MOVi-F), per-frame poses in OpenCV axes and the pinhole intrinsics."""
+
+import numpy as np
+import pytest
+
+from eventkubric.config import CameraConfig
+from eventkubric.scene import camera_poses, intrinsics
+from eventkubric.scene.camera import sample_camera
+from eventkubric.seeding import stage_rng
+
+T = 6
+
+
+def _cameras(n, **overrides):
+    cfg = CameraConfig(**overrides)
+    return [sample_camera(stage_rng(7, i, "scene"), cfg, 64, 48) for i in range(n)]
+
+
+def _project(K, pose, point):
+    cam = np.linalg.inv(pose) @ np.append(point, 1.0)
+    return (K @ cam[:3])[:2] / cam[2], cam[2]
+
+
+def _target(camera, row):
+    f = row / (T + 1)
+    return np.array(camera.look_at_start) + f * (np.array(camera.look_at_end) - np.array(camera.look_at_start))
+
+
+@pytest.mark.parametrize("motion_p", [1.0, 0.0])
+def test_every_pose_looks_at_its_target_with_world_up_up(motion_p):
+    for camera in _cameras(20, linear_probability=motion_p):
+        K = intrinsics(camera)
+        poses = camera_poses(camera, T)
+        assert poses.shape == (T + 2, 4, 4)
+        for row, pose in enumerate(poses):
+            R = pose[:3, :3]
+            assert np.allclose(R.T @ R, np.eye(3), atol=1e-12) and np.linalg.det(R) == pytest.approx(1.0)
+            pixel, depth = _project(K, pose, _target(camera, row))
+            assert depth > 0
+            assert np.allclose(pixel, [(64 - 1) / 2, (48 - 1) / 2], atol=1e-9)
+            above, _ = _project(K, pose, _target(camera, row) + [0, 0, 0.5])
+            assert above[1] < pixel[1]  # world up is image up (y down)
+
+
+def test_linear_moves_at_most_four_metres_and_stays_in_the_shell():
+    cameras = _cameras(300, linear_probability=1.0)
+    lengths = []
+    for camera in cameras:
+        assert camera.motion == "linear"
+        start, end = np.array(camera.position_start), np.array(camera.position_end)
+        for point in (start, end):
+            assert 8.0 <= np.linalg.norm(point) <= 12.0 and point[2] > 0.1
+        lengths.append(np.linalg.norm(end - start))
+        assert camera.look_at_start == camera.look_at_end == (0.0, 0.0, 0.0)
+        poses = camera_poses(camera, T)
+        assert np.allclose(poses[0, :3, 3], start) and np.allclose(poses[-1, :3, 3], end)
+        steps = np.diff(poses[:, :3, 3], axis=0)
+        assert np.allclose(steps, steps[0])  # constant velocity
+    assert max(lengths) <= 4.0 and np.mean(lengths) == pytest.approx(2.0, abs=0.3)
+
+
+def test_panning_keeps_the_position_and_moves_the_look_at_point():
+    for camera in _cameras(100, linear_probability=0.0):
+        assert camera.motion == "panning"
+        poses = camera_poses(camera, T)
+        assert np.allclose(poses[:, :3, 3], poses[0, :3, 3])
+        start, end = np.array(camera.look_at_start), np.array(camera.look_at_end)
+        assert not np.allclose(poses[0, :3, 2], poses[-1, :3, 2])
+        # the look-at line passes through the unit ball and starts (either end) in the ball of radius 4, z < 1
+        u = np.clip(np.dot(-start, end - start) / np.dot(end - start, end - start), 0.0, 1.0)
+        assert np.linalg.norm(start + u * (end - start)) <= 1.0 + 1e-9
+        assert any(np.linalg.norm(p) <= 4.0 and p[2] < 1.0 for p in (start, end))
+        assert np.linalg.norm(end - start) <= 1.5 * (4.0 + 1.0)
+
+
+def test_motion_kinds_follow_the_linear_probability():
+    kinds = [c.motion for c in _cameras(400, linear_probability=0.6)]
+    assert 0.53 < kinds.count("linear") / len(kinds) < 0.67
+
+
+def test_intrinsics_match_35mm_on_32mm_sensor():
+    camera = _cameras(1)[0]
+    K = intrinsics(camera)
+    assert K[0, 0] == pytest.approx(35 / 32 * 64) and K[1, 1] == K[0, 0]
+    # a ray at half the horizontal field of view hits the outer edge of the last pixel column
+    half_fov = np.arctan(16 / 35)
+    x = K[0, 0] * np.tan(half_fov) + K[0, 2]
+    assert x == pytest.approx(64 - 0.5)
+
+
+def test_camera_sampling_is_reproducible_and_seed_dependent():
+    cfg = CameraConfig()
+    a = sample_camera(stage_rng(0, 0, "scene"), cfg, 64, 64)
+    b = sample_camera(stage_rng(0, 0, "scene"), cfg, 64, 64)
+    c = sample_camera(stage_rng(1, 0, "scene"), cfg, 64, 64)
+    assert a == b and a != c
