@@ -7,12 +7,14 @@ for frames -1..T. Each call owns one DIRECT client, so it is safe in worker proc
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pybullet
 from pybullet_utils.bullet_client import BulletClient
 
 from eventkubric.config import Config
-from eventkubric.errors import SimulationError
+from eventkubric.errors import AssetError, SimulationError
 from eventkubric.scene.camera import camera_poses, intrinsics
 from eventkubric.scene.placement import pose_matrix, position_range, sample_position
 from eventkubric.scene.collision import collision_vertices
@@ -46,12 +48,15 @@ class _World:
 
     def add(self, obj: ObjectSpec, friction: float, restitution: float) -> int:
         c = self.client
+        if not os.path.isfile(obj.collision_path):
+            raise AssetError(f"collision shape '{obj.collision_path}' of '{obj.asset_id}' does not exist; "
+                             "sample the scene again on this machine (assets are cached per machine)")
         try:
             shape = c.createCollisionShape(pybullet.GEOM_MESH, fileName=obj.collision_path,
                                            meshScale=[obj.scale] * 3)
         except pybullet.error:
-            raise SimulationError(f"PyBullet cannot load collision shape '{obj.collision_path}' of "
-                                  f"'{obj.asset_id}'; delete the asset cache entry to rebuild it") from None
+            raise AssetError(f"PyBullet cannot load collision shape '{obj.collision_path}' of "
+                             f"'{obj.asset_id}'; delete that cache folder to rebuild it") from None
         w, x, y, z = obj.rotation
         body = c.createMultiBody(baseMass=obj.mass, baseCollisionShapeIndex=shape, basePosition=obj.position,
                                  baseOrientation=[x, y, z, w], useMaximalCoordinates=True)

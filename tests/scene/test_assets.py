@@ -8,6 +8,7 @@ from pybullet_utils.bullet_client import BulletClient
 
 from eventkubric.errors import AssetError
 from eventkubric.scene.catalog import AssetRef, asset_pool, find_asset, pybullet_data_dir
+from eventkubric.scene.collision import build_collision, collision_vertices
 from eventkubric.scene.prepare import prepare_asset
 
 
@@ -115,3 +116,15 @@ def test_prepared_assets_are_reused_from_the_cache(asset_cache):
     folders = sorted(p.name for p in (asset_cache / "assets").iterdir())
     assert prepare_asset(ref) == first or prepare_asset(ref).mesh_path == first.mesh_path
     assert sorted(p.name for p in (asset_cache / "assets").iterdir()) == folders
+
+
+def test_failed_decomposition_falls_back_to_the_convex_hull(tmp_path):
+    """V-HACD runs in a child process; when it cannot finish (here: no time) the hull is used instead."""
+    mesh = trimesh.creation.torus(major_radius=1.0, minor_radius=0.3)
+    mesh.export(tmp_path / "torus.obj")
+    settings = {"convex_tolerance": 0.97, "timeout_s": 0.01, "vhacd": {"resolution": 20000}}
+    with pytest.warns(UserWarning, match="V-HACD failed"):
+        info = build_collision(mesh, tmp_path / "torus.obj", tmp_path / "collision.obj", True, settings)
+    assert info == {"method": "convex_hull_fallback", "parts": 1}
+    assert np.allclose(sorted(collision_vertices(str(tmp_path / "collision.obj")).max(axis=0)),
+                       sorted(mesh.convex_hull.vertices.max(axis=0)))

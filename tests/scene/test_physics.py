@@ -1,6 +1,9 @@
 """PyBullet stage: overlap-free spawning, settling, inward throws, poses for frames -1..T, determinism."""
 
+import dataclasses
 import itertools
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pybullet
@@ -8,7 +11,7 @@ import pytest
 from pybullet_utils.bullet_client import BulletClient
 
 from eventkubric.config import load_config
-from eventkubric.errors import SimulationError
+from eventkubric.errors import AssetError, SimulationError
 from eventkubric.scene import camera_poses, intrinsics, sample_scene, simulate
 
 from .conftest import transformed_vertices
@@ -141,3 +144,20 @@ def test_explosion_raises_simulation_error(cube_folder):
     cfg = _user_config(cube_folder, "physics.max_speed=0.5")
     with pytest.raises(SimulationError, match="exploded"):
         simulate(sample_scene(cfg, 0, 0), cfg)
+
+
+def test_missing_collision_file_is_an_asset_error(cube_folder, tmp_path):
+    cfg = _user_config(cube_folder)
+    spec = sample_scene(cfg, 0, 0)
+    spec.objects[0] = dataclasses.replace(spec.objects[0], collision_path=str(tmp_path / "lost.obj"))
+    with pytest.raises(AssetError, match="lost.obj"):
+        simulate(spec, cfg)
+
+
+def test_simulation_in_a_worker_process_matches_in_process(smoke_config):
+    """One PyBullet client per call: a spawned worker gives the same poses, bit for bit."""
+    specs = [sample_scene(smoke_config, 0, i) for i in range(2)]
+    local = [simulate(spec, smoke_config).object_poses for spec in specs]
+    with ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        remote = [t.object_poses for t in pool.map(simulate, specs, [smoke_config] * 2)]
+    assert all(np.array_equal(a, b) for a, b in zip(local, remote))
