@@ -1,5 +1,7 @@
 """Assets from every source: normalised render mesh, collision shape, volume; bad files named in errors."""
 
+import argparse
+
 import numpy as np
 import pybullet
 import pytest
@@ -9,6 +11,7 @@ from pybullet_utils.bullet_client import BulletClient
 from eventkubric.errors import AssetError
 from eventkubric.scene.catalog import AssetRef, asset_pool, find_asset, pybullet_data_dir
 from eventkubric.scene.collision import build_collision, collision_vertices
+from eventkubric.scene import warm_cache
 from eventkubric.scene.prepare import prepare_asset
 
 
@@ -128,3 +131,18 @@ def test_failed_decomposition_falls_back_to_the_convex_hull(tmp_path):
     assert info == {"method": "convex_hull_fallback", "parts": 1}
     assert np.allclose(sorted(collision_vertices(str(tmp_path / "collision.obj")).max(axis=0)),
                        sorted(mesh.convex_hull.vertices.max(axis=0)))
+
+
+def test_prepare_assets_command_builds_the_whole_pool(tmp_path, asset_cache, capsys):
+    trimesh.creation.box(extents=(1.0, 2.0, 3.0)).export(tmp_path / "brick.obj")
+    trimesh.creation.cylinder(radius=0.3, height=2.0).export(tmp_path / "rod.ply")
+    (asset_cache / "assets").mkdir(exist_ok=True)
+    before = set((asset_cache / "assets").iterdir())
+    parser = argparse.ArgumentParser()
+    warm_cache.configure(parser)
+    args = parser.parse_args(["--preset", "smoke", "--set", 'scene.asset_sources=["user"]',
+                              "--set", f'scene.user_asset_dirs=["{tmp_path}"]', "--workers", "2"])
+    assert warm_cache.run(args) == 0
+    assert "2 assets ready" in capsys.readouterr().out
+    built = set((asset_cache / "assets").iterdir()) - before
+    assert len(built) == 2 and all((folder / "meta.json").is_file() for folder in built)

@@ -1,0 +1,60 @@
+"""Scene-stage benchmark: seconds per sample_scene (warm asset cache), per simulate, per cold asset."""
+
+from __future__ import annotations
+
+import os
+import statistics
+import tempfile
+import time
+
+from eventkubric.config import load_config
+from eventkubric.scene.catalog import find_asset
+from eventkubric.scene.physics import simulate
+from eventkubric.scene.prepare import prepare_asset
+from eventkubric.scene.sampling import sample_scene
+
+COLD_ASSETS = ("primitive/cube", "primitive/torus_knot", "pybullet/random_urdfs/000", "pybullet/duck")
+
+
+def _time(call) -> tuple[float, object]:
+    start = time.perf_counter()
+    result = call()
+    return time.perf_counter() - start, result
+
+
+def _preset_figures(preset: str, samples: int) -> dict:
+    cfg = load_config(preset, overrides=['scene.asset_sources=["primitives", "pybullet"]'])
+    for index in range(samples):  # warm the asset cache first: preparation is timed separately
+        sample_scene(cfg, 0, index)
+    sampling, physics, objects = [], [], []
+    for index in range(samples):
+        seconds, spec = _time(lambda: sample_scene(cfg, 0, index))
+        sampling.append(seconds)
+        seconds, _ = _time(lambda: simulate(spec, cfg))
+        physics.append(seconds)
+        objects.append(len(spec.objects))
+    return {"sample_scene_s": statistics.median(sampling), "simulate_s": statistics.median(physics),
+            "objects_mean": statistics.mean(objects), "frames": cfg.render.num_frames,
+            "settle_frames": cfg.physics.settle_frames, "samples": samples}
+
+
+def _cold_asset_seconds() -> dict:
+    old = os.environ.get("EVENTKUBRIC_CACHE")
+    with tempfile.TemporaryDirectory() as cache:
+        os.environ["EVENTKUBRIC_CACHE"] = cache
+        try:
+            return {asset_id: _time(lambda: prepare_asset(find_asset(asset_id, ["primitives", "pybullet"], [])))[0]
+                    for asset_id in COLD_ASSETS}
+        finally:
+            if old is None:
+                os.environ.pop("EVENTKUBRIC_CACHE")
+            else:
+                os.environ["EVENTKUBRIC_CACHE"] = old
+
+
+def run_benchmark(quick: bool) -> dict:
+    samples = 2 if quick else 5
+    result = {f"{preset}_{key}": value for preset in ("smoke", "eventkubric")
+              for key, value in _preset_figures(preset, samples).items()}
+    result.update({f"cold_prepare_s[{asset_id}]": s for asset_id, s in _cold_asset_seconds().items()})
+    return result
