@@ -151,7 +151,9 @@ class PhysicsConfig:
 
     step_hz: float = 240.0
     gravity: float = -10.0
-    settle_frames: int = 100
+    settle_frames: int = 100  # at least this long (Kubric's fixed settle) ...
+    settle_max_frames: int = 1000  # ... then on until every static object is slower than rest_speed
+    rest_speed: float = 0.02  # m/s
     floor_friction: float = 0.3
     floor_restitution: float = 0.5
     settle_friction: float = 1.0
@@ -165,6 +167,11 @@ class PhysicsConfig:
         _check_positive(f"{key}.max_speed", self.max_speed)
         if self.settle_frames < 0:
             _fail(f"{key}.settle_frames", "must be >= 0")
+        if self.settle_max_frames < self.settle_frames:
+            _fail(f"{key}.settle_max_frames", f"must be >= settle_frames ({self.settle_frames}), "
+                  f"got {self.settle_max_frames}")
+        if self.rest_speed < 0:
+            _fail(f"{key}.rest_speed", "must be >= 0 (0 settles for exactly settle_frames)")
 
 
 @dataclass

@@ -115,6 +115,21 @@ class _World:
         self.client.disconnect()
 
 
+def _settle(world: _World, physics, substeps: int) -> tuple[float, int]:
+    """Kubric's fixed settle of `settle_frames`, extended (up to `settle_max_frames`) while anything moves.
+
+    The extension matters at 48 fps: 100 frames are 2.1 s, not Kubric's 4.2 s at 24 fps, and an object
+    dropped from 10 m needs 1.4 s just to land. With rest_speed 0 the settle is exactly `settle_frames`.
+    """
+    fastest, frame, speed = 0.0, 0, np.inf
+    while frame < physics.settle_frames or (speed >= physics.rest_speed > 0 and frame < physics.settle_max_frames):
+        world.step(substeps)
+        speed = world.check("settling static objects")
+        fastest = max(fastest, speed)
+        frame += 1
+    return fastest, frame
+
+
 def _run(world: _World, spec: SceneSpec, cfg: Config, substeps: int) -> tuple[np.ndarray, dict]:
     rng = stage_rng(spec.seed, spec.index, "simulate")
     physics = cfg.physics
@@ -126,10 +141,7 @@ def _run(world: _World, spec: SceneSpec, cfg: Config, substeps: int) -> tuple[np
     for obj in statics:
         body = world.add(obj, physics.settle_friction, physics.settle_restitution)
         moved += not np.array_equal(world.place(body, obj, rng, cfg), obj.position)
-    fastest = 0.0
-    for _ in range(physics.settle_frames):
-        world.step(substeps)
-        fastest = max(fastest, world.check("settling static objects"))
+    fastest, settle_frames = _settle(world, physics, substeps)
     for body in world.bodies:
         world.client.resetBaseVelocity(body, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
         world.client.changeDynamics(body, -1, lateralFriction=physics.object_friction,
@@ -147,7 +159,7 @@ def _run(world: _World, spec: SceneSpec, cfg: Config, substeps: int) -> tuple[np
         fastest = max(fastest, world.check("simulating the video"))
         frames.append(world.poses())
     poses = np.stack(frames, axis=1) if spec.objects else np.zeros((0, spec.num_frames + 2, 4, 4))
-    return poses, {"substeps": substeps, "settle_steps": physics.settle_frames * substeps,
+    return poses, {"substeps": substeps, "settle_frames": settle_frames,
                    "respawned_objects": int(moved), "max_speed": fastest}
 
 

@@ -74,8 +74,8 @@ def test_poses_are_bit_identical_for_the_same_seed(smoke_config):
 def test_spawned_objects_do_not_interpenetrate(solids_folder):
     """Without settling, frame -1 is the spawn state: nothing may touch (crowded box, so respawns happen)."""
     cfg = _user_config(solids_folder, "scene.static_objects=[8, 8]", "scene.dynamic_objects=[2, 2]",
-                       "physics.settle_frames=0", "scene.static_spawn_min=[-3.0, -3.0, 0.0]",
-                       "scene.static_spawn_max=[3.0, 3.0, 4.0]", "scene.dynamic_spawn_min=[-3.0, -3.0, 1.0]",
+                       "physics.settle_frames=0", "physics.rest_speed=0",
+                       "scene.static_spawn_min=[-3.0, -3.0, 0.0]", "scene.static_spawn_max=[3.0, 3.0, 4.0]", "scene.dynamic_spawn_min=[-3.0, -3.0, 1.0]",
                        "scene.dynamic_spawn_max=[3.0, 3.0, 4.0]", "scene.object_scale=[0.5, 1.2]")
     respawned = 0
     for index in range(3):
@@ -161,3 +161,19 @@ def test_simulation_in_a_worker_process_matches_in_process(smoke_config):
     with ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn")) as pool:
         remote = [t.object_poses for t in pool.map(simulate, specs, [smoke_config] * 2)]
     assert all(np.array_equal(a, b) for a, b in zip(local, remote))
+
+
+def test_settling_lasts_until_dropped_objects_rest(cube_folder):
+    """Smoke settles only 20 frames (0.4 s): cubes dropped from up to 10 m land only thanks to the extension."""
+    fixed = _user_config(cube_folder, "scene.dynamic_objects=[0, 0]", "physics.rest_speed=0")
+    adaptive = _user_config(cube_folder, "scene.dynamic_objects=[0, 0]")
+    moved_fixed, moved_adaptive = [], []
+    for index in range(3):
+        spec = sample_scene(fixed, 2, index)
+        short, full = simulate(spec, fixed), simulate(spec, adaptive)
+        assert short.extra["settle_frames"] == fixed.physics.settle_frames
+        assert fixed.physics.settle_frames < full.extra["settle_frames"] <= fixed.physics.settle_max_frames
+        for traj, moved in ((short, moved_fixed), (full, moved_adaptive)):
+            moved.append(np.abs(traj.object_poses[:, -1, :3, 3] - traj.object_poses[:, 0, :3, 3]).max())
+    assert max(moved_fixed) > 0.05  # still falling during the video without the extension
+    assert max(moved_adaptive) < 2e-3
