@@ -89,4 +89,5 @@ def find_asset(asset_id: str, sources: list[str], user_dirs: list[str]) -> Asset
         for ref in refs:
             if ref.asset_id == asset_id:
                 return ref
-    raise AssetError(f"asset '{asset_id}' is not in the enabled sources {sources}; check the id or scene.asset_sources")
+    raise AssetError(f"asset '{asset_id}' is not in the enabled sources {sources}; "
+                     "check the id or scene.asset_sources")

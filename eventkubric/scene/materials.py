@@ -79,7 +79,8 @@ def list_hdris(folders: list[str]) -> list[Path]:
             raise AssetError(f"HDRI folder '{folder}' does not exist; fix scene.hdri_dirs")
         found += sorted(p for p in root.rglob("*") if p.is_file() and p.suffix.lower() in extensions)
     if not found:
-        raise AssetError(f"no .hdr/.exr files in scene.hdri_dirs {folders}; add HDRIs or use environment 'procedural'")
+        raise AssetError(f"no .hdr/.exr files in scene.hdri_dirs {folders}; "
+                         "add HDRIs or use environment 'procedural'")
     return found
 
 

@@ -83,7 +83,8 @@ class _World:
                 return position
             position = np.asarray(sample_position(rng, low, high))
         raise SimulationError(f"no overlap-free place for object {obj.index} ('{obj.asset_id}') after "
-                              f"{cfg.scene.spawn_tries} tries; raise scene.spawn_tries or use fewer/smaller objects")
+                              f"{cfg.scene.spawn_tries} tries; raise scene.spawn_tries or use "
+                              "fewer/smaller objects")
 
     def step(self, count: int) -> None:
         for _ in range(count):

@@ -71,6 +71,18 @@ def _clean(mesh: trimesh.Trimesh, name: str) -> trimesh.Trimesh:
     return mesh
 
 
+def _normalised(mesh: trimesh.Trimesh) -> tuple[trimesh.Trimesh, trimesh.Trimesh, bool]:
+    """Centre on the centre of mass, scale the longest side to 1; also return the solid mass comes from."""
+    watertight = bool(mesh.is_watertight and mesh.volume > 0)
+
+    def solid() -> trimesh.Trimesh:  # the mesh itself, or its convex hull when it encloses no volume
+        return mesh if watertight else mesh.convex_hull
+
+    mesh.apply_translation(-solid().center_mass)
+    mesh.apply_scale(1.0 / float(np.max(mesh.extents)))
+    return mesh, solid(), watertight
+
+
 def _source_key(ref: AssetRef, catalog: dict) -> str:
     digest = hashlib.sha256()
     settings = {"version": PREPARE_VERSION, "collision": catalog["collision"]}
@@ -80,7 +92,8 @@ def _source_key(ref: AssetRef, catalog: dict) -> str:
         try:
             digest.update(Path(ref.path).read_bytes())
         except FileNotFoundError:
-            raise AssetError(f"asset file '{ref.path}' does not exist; check the path or the asset folder") from None
+            raise AssetError(f"asset file '{ref.path}' does not exist; "
+                             "check the path or the asset folder") from None
         except OSError as exc:
             raise AssetError(f"asset file '{ref.path}' cannot be read ({exc})") from None
     digest.update(json.dumps(settings, sort_keys=True).encode())
@@ -89,15 +102,11 @@ def _source_key(ref: AssetRef, catalog: dict) -> str:
 
 def _build(ref: AssetRef, catalog: dict, folder: Path) -> None:
     name = ref.path or ref.asset_id
-    raw = generate(ref.generator, catalog["primitives"][ref.generator]) if ref.generator else _load_mesh_file(ref.path)
-    mesh = _clean(raw, name)
-    watertight = bool(mesh.is_watertight and mesh.volume > 0)
-    solid = mesh if watertight else mesh.convex_hull
-    mesh.apply_translation(-solid.center_mass)
-    solid = mesh if watertight else mesh.convex_hull
-    factor = 1.0 / float(np.max(mesh.extents))
-    mesh.apply_scale(factor)
-    solid = mesh if watertight else mesh.convex_hull
+    if ref.generator:
+        raw = generate(ref.generator, catalog["primitives"][ref.generator])
+    else:
+        raw = _load_mesh_file(ref.path)
+    mesh, solid, watertight = _normalised(_clean(raw, name))
     inertia = np.diag(solid.moment_inertia) / solid.volume  # trimesh uses density 1: per unit mass
     folder.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=folder.parent))

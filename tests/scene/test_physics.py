@@ -75,8 +75,9 @@ def test_spawned_objects_do_not_interpenetrate(solids_folder):
     """Without settling, frame -1 is the spawn state: nothing may touch (crowded box, so respawns happen)."""
     cfg = _user_config(solids_folder, "scene.static_objects=[8, 8]", "scene.dynamic_objects=[2, 2]",
                        "physics.settle_frames=0", "physics.rest_speed=0",
-                       "scene.static_spawn_min=[-3.0, -3.0, 0.0]", "scene.static_spawn_max=[3.0, 3.0, 4.0]", "scene.dynamic_spawn_min=[-3.0, -3.0, 1.0]",
-                       "scene.dynamic_spawn_max=[3.0, 3.0, 4.0]", "scene.object_scale=[0.5, 1.2]")
+                       "scene.static_spawn_min=[-3.0, -3.0, 0.0]", "scene.static_spawn_max=[3.0, 3.0, 4.0]",
+                       "scene.dynamic_spawn_min=[-3.0, -3.0, 1.0]", "scene.dynamic_spawn_max=[3.0, 3.0, 4.0]",
+                       "scene.object_scale=[0.5, 1.2]")
     respawned = 0
     for index in range(3):
         spec = sample_scene(cfg, 0, index)
