@@ -152,7 +152,7 @@ class PhysicsConfig:
     step_hz: float = 240.0
     gravity: float = -10.0
     settle_frames: int = 100  # at least this long (Kubric's fixed settle) ...
-    settle_max_frames: int = 1000  # ... then on until every static object is slower than rest_speed
+    settle_max_frames: int = 400  # ... then on until every static object is slower than rest_speed
     rest_speed: float = 0.02  # m/s
     floor_friction: float = 0.3
     floor_restitution: float = 0.5

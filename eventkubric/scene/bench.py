@@ -26,16 +26,17 @@ def _preset_figures(preset: str, samples: int) -> dict:
     cfg = load_config(preset, overrides=['scene.asset_sources=["primitives", "pybullet"]'])
     for index in range(samples):  # warm the asset cache first: preparation is timed separately
         sample_scene(cfg, 0, index)
-    sampling, physics, objects = [], [], []
+    sampling, physics, objects, settled = [], [], [], []
     for index in range(samples):
         seconds, spec = _time(lambda: sample_scene(cfg, 0, index))
         sampling.append(seconds)
-        seconds, _ = _time(lambda: simulate(spec, cfg))
+        seconds, traj = _time(lambda: simulate(spec, cfg))
         physics.append(seconds)
+        settled.append(traj.extra["settle_frames"])
         objects.append(len(spec.objects))
     return {"sample_scene_s": statistics.median(sampling), "simulate_s": statistics.median(physics),
             "objects_mean": statistics.mean(objects), "frames": cfg.render.num_frames,
-            "settle_frames": cfg.physics.settle_frames, "samples": samples}
+            "settle_frames_mean": statistics.mean(settled), "samples": samples}
 
 
 def _cold_asset_seconds() -> dict:
