@@ -138,8 +138,10 @@ def _load_prepared(folder: Path, asset_id: str) -> PreparedAsset:
                          collision_method=meta["collision"]["method"])
 
 
-def prepare_asset(ref: AssetRef) -> PreparedAsset:
-    """The cached prepared asset for `ref`, built on first use (may run V-HACD: seconds)."""
+def prepare_asset(ref: AssetRef | str | os.PathLike) -> PreparedAsset:
+    """The cached prepared asset for a catalog entry or a mesh file path, built on first use (V-HACD: seconds)."""
+    if not isinstance(ref, AssetRef):
+        ref = AssetRef(f"file/{Path(ref).name}", "user", path=str(ref))
     catalog = load_catalog()
     folder = cache_dir() / "assets" / _source_key(ref, catalog)
     if not (folder / "meta.json").is_file():

@@ -103,6 +103,13 @@ def test_missing_mesh_file_error_names_the_file(tmp_path):
     missing = tmp_path / "gone.obj"
     with pytest.raises(AssetError, match="gone.obj.*does not exist"):
         prepare_asset(AssetRef("user/x/gone.obj", "user", path=str(missing)))
+    with pytest.raises(AssetError, match="gone.obj.*does not exist"):
+        prepare_asset(missing)
+
+
+def test_a_plain_mesh_path_can_be_prepared(box_folder):
+    asset = prepare_asset(box_folder / "box.ply")
+    assert asset.asset_id == "file/box.ply" and asset.volume == pytest.approx(0.125)
 
 
 def test_bad_user_folders_are_rejected(tmp_path):
