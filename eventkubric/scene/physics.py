@@ -13,11 +13,11 @@ import numpy as np
 import pybullet
 from pybullet_utils.bullet_client import BulletClient
 
-from eventkubric.config import Config
-from eventkubric.errors import AssetError, SimulationError
+from eventkubric.config import Config, PhysicsConfig
+from eventkubric.errors import AssetError, InputError, SimulationError
 from eventkubric.scene.camera import camera_poses, intrinsics
-from eventkubric.scene.placement import pose_matrix, position_range, sample_position
 from eventkubric.scene.collision import collision_vertices
+from eventkubric.scene.placement import pose_matrix, position_range, sample_position
 from eventkubric.scene.sampling import spawn_box
 from eventkubric.scene.spec import ObjectSpec, SceneSpec, Trajectories
 from eventkubric.seeding import stage_rng
@@ -94,7 +94,7 @@ class _World:
         """Fastest body's speed; an explosion (too fast, NaN, fell through the floor) is a SimulationError."""
         fastest = 0.0
         for body in self.bodies:
-            linear, angular = self.client.getBaseVelocity(body)
+            linear, _ = self.client.getBaseVelocity(body)
             position = self.client.getBasePositionAndOrientation(body)[0]
             speed = float(np.linalg.norm(linear))
             if not np.isfinite(speed) or not np.all(np.isfinite(position)) or speed > self.physics.max_speed:
@@ -116,7 +116,7 @@ class _World:
         self.client.disconnect()
 
 
-def _settle(world: _World, physics, substeps: int) -> tuple[float, int]:
+def _settle(world: _World, physics: PhysicsConfig, substeps: int) -> tuple[float, int]:
     """Kubric's fixed settle of `settle_frames`, extended (up to `settle_max_frames`) while anything moves.
 
     The extension matters at 48 fps: 100 frames are 2.1 s, not Kubric's 4.2 s at 24 fps, and an object
@@ -137,7 +137,7 @@ def _run(world: _World, spec: SceneSpec, cfg: Config, substeps: int) -> tuple[np
     statics = [o for o in spec.objects if not o.is_dynamic]
     dynamics = [o for o in spec.objects if o.is_dynamic]
     if [o.index for o in statics + dynamics] != [o.index for o in spec.objects]:
-        raise SimulationError("scene lists a dynamic object before a static one; sample it with sample_scene")
+        raise InputError("scene lists a dynamic object before a static one; build it with sample_scene")
     moved = 0
     for obj in statics:
         body = world.add(obj, physics.settle_friction, physics.settle_restitution)

@@ -11,7 +11,7 @@ import pytest
 from pybullet_utils.bullet_client import BulletClient
 
 from eventkubric.config import load_config
-from eventkubric.errors import AssetError, SimulationError
+from eventkubric.errors import AssetError, InputError, SimulationError
 from eventkubric.scene import camera_poses, intrinsics, sample_scene, simulate
 
 from .conftest import transformed_vertices
@@ -145,6 +145,14 @@ def test_explosion_raises_simulation_error(cube_folder):
     cfg = _user_config(cube_folder, "physics.max_speed=0.5")
     with pytest.raises(SimulationError, match="exploded"):
         simulate(sample_scene(cfg, 0, 0), cfg)
+
+
+def test_dynamic_before_static_is_rejected(cube_folder):
+    cfg = _user_config(cube_folder)
+    spec = sample_scene(cfg, 0, 0)
+    spec.objects.reverse()
+    with pytest.raises(InputError, match="dynamic object before a static one"):
+        simulate(spec, cfg)
 
 
 def test_missing_collision_file_is_an_asset_error(cube_folder, tmp_path):
