@@ -11,6 +11,7 @@ import importlib
 import json
 
 STAGES = {
+    "scene": "eventkubric.scene.bench",
     "render": "eventkubric.render.bench",
     "upsample": "eventkubric.upsample.bench",
     "events": "eventkubric.events.bench",

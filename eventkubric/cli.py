@@ -22,6 +22,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "bench": ("eventkubric.bench", "stage benchmarks"),
     "train": ("eventkubric.tracker.train_command", "train the ETAP-style tracker"),
     "evaluate": ("eventkubric.tracker.evaluate_command", "evaluate a tracker checkpoint"),
+    "prepare-assets": ("eventkubric.scene.warm_cache", "prepare every asset of the configured sources"),
     "install-weights": ("eventkubric.upsample.weights", "fetch and verify the RIFE weights"),
 }
 
