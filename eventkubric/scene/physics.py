@@ -7,15 +7,17 @@ for frames -1..T. Each call owns one DIRECT client, so it is safe in worker proc
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pybullet
 from pybullet_utils.bullet_client import BulletClient
 
-from eventkubric.config import Config
-from eventkubric.errors import SimulationError
+from eventkubric.config import Config, PhysicsConfig
+from eventkubric.errors import AssetError, InputError, SimulationError
 from eventkubric.scene.camera import camera_poses, intrinsics
-from eventkubric.scene.placement import pose_matrix, position_range, sample_position
 from eventkubric.scene.collision import collision_vertices
+from eventkubric.scene.placement import pose_matrix, position_range, sample_position
 from eventkubric.scene.sampling import spawn_box
 from eventkubric.scene.spec import ObjectSpec, SceneSpec, Trajectories
 from eventkubric.seeding import stage_rng
@@ -46,12 +48,15 @@ class _World:
 
     def add(self, obj: ObjectSpec, friction: float, restitution: float) -> int:
         c = self.client
+        if not os.path.isfile(obj.collision_path):
+            raise AssetError(f"collision shape '{obj.collision_path}' of '{obj.asset_id}' does not exist; "
+                             "sample the scene again on this machine (assets are cached per machine)")
         try:
             shape = c.createCollisionShape(pybullet.GEOM_MESH, fileName=obj.collision_path,
                                            meshScale=[obj.scale] * 3)
         except pybullet.error:
-            raise SimulationError(f"PyBullet cannot load collision shape '{obj.collision_path}' of "
-                                  f"'{obj.asset_id}'; delete the asset cache entry to rebuild it") from None
+            raise AssetError(f"PyBullet cannot load collision shape '{obj.collision_path}' of "
+                             f"'{obj.asset_id}'; delete that cache folder to rebuild it") from None
         w, x, y, z = obj.rotation
         body = c.createMultiBody(baseMass=obj.mass, baseCollisionShapeIndex=shape, basePosition=obj.position,
                                  baseOrientation=[x, y, z, w], useMaximalCoordinates=True)
@@ -78,7 +83,8 @@ class _World:
                 return position
             position = np.asarray(sample_position(rng, low, high))
         raise SimulationError(f"no overlap-free place for object {obj.index} ('{obj.asset_id}') after "
-                              f"{cfg.scene.spawn_tries} tries; raise scene.spawn_tries or use fewer/smaller objects")
+                              f"{cfg.scene.spawn_tries} tries; raise scene.spawn_tries or use "
+                              "fewer/smaller objects")
 
     def step(self, count: int) -> None:
         for _ in range(count):
@@ -88,7 +94,7 @@ class _World:
         """Fastest body's speed; an explosion (too fast, NaN, fell through the floor) is a SimulationError."""
         fastest = 0.0
         for body in self.bodies:
-            linear, angular = self.client.getBaseVelocity(body)
+            linear, _ = self.client.getBaseVelocity(body)
             position = self.client.getBasePositionAndOrientation(body)[0]
             speed = float(np.linalg.norm(linear))
             if not np.isfinite(speed) or not np.all(np.isfinite(position)) or speed > self.physics.max_speed:
@@ -110,21 +116,33 @@ class _World:
         self.client.disconnect()
 
 
+def _settle(world: _World, physics: PhysicsConfig, substeps: int) -> tuple[float, int]:
+    """Kubric's fixed settle of `settle_frames`, extended (up to `settle_max_frames`) while anything moves.
+
+    The extension matters at 48 fps: 100 frames are 2.1 s, not Kubric's 4.2 s at 24 fps, and an object
+    dropped from 10 m needs 1.4 s just to land. With rest_speed 0 the settle is exactly `settle_frames`.
+    """
+    fastest, frame, speed = 0.0, 0, np.inf
+    while frame < physics.settle_frames or (speed >= physics.rest_speed > 0 and frame < physics.settle_max_frames):
+        world.step(substeps)
+        speed = world.check("settling static objects")
+        fastest = max(fastest, speed)
+        frame += 1
+    return fastest, frame
+
+
 def _run(world: _World, spec: SceneSpec, cfg: Config, substeps: int) -> tuple[np.ndarray, dict]:
     rng = stage_rng(spec.seed, spec.index, "simulate")
     physics = cfg.physics
     statics = [o for o in spec.objects if not o.is_dynamic]
     dynamics = [o for o in spec.objects if o.is_dynamic]
     if [o.index for o in statics + dynamics] != [o.index for o in spec.objects]:
-        raise SimulationError("scene lists a dynamic object before a static one; sample it with sample_scene")
+        raise InputError("scene lists a dynamic object before a static one; build it with sample_scene")
     moved = 0
     for obj in statics:
         body = world.add(obj, physics.settle_friction, physics.settle_restitution)
         moved += not np.array_equal(world.place(body, obj, rng, cfg), obj.position)
-    fastest = 0.0
-    for _ in range(physics.settle_frames):
-        world.step(substeps)
-        fastest = max(fastest, world.check("settling static objects"))
+    fastest, settle_frames = _settle(world, physics, substeps)
     for body in world.bodies:
         world.client.resetBaseVelocity(body, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
         world.client.changeDynamics(body, -1, lateralFriction=physics.object_friction,
@@ -142,7 +160,7 @@ def _run(world: _World, spec: SceneSpec, cfg: Config, substeps: int) -> tuple[np
         fastest = max(fastest, world.check("simulating the video"))
         frames.append(world.poses())
     poses = np.stack(frames, axis=1) if spec.objects else np.zeros((0, spec.num_frames + 2, 4, 4))
-    return poses, {"substeps": substeps, "settle_steps": physics.settle_frames * substeps,
+    return poses, {"substeps": substeps, "settle_frames": settle_frames,
                    "respawned_objects": int(moved), "max_speed": fastest}
 
 
