@@ -59,25 +59,32 @@ def measure(preset: str, num_samples: int, workers: int, root: Path) -> dict:
 
 
 def paper_estimate(preview: dict, cores: int) -> dict:
-    """Scale the measured 1-worker preview sample to the paper preset: render by pixels x frames x samples
-    per pixel, every later stage by pixels x frames (sub-frame counts per interval assumed equal).
+    """Scale the measured 1-worker preview sample to the paper preset, stage by stage:
+    render by pixels x frames x samples per pixel (an upper bound: Cycles grows sub-linearly in spp),
+    upsample and events also by the image width (motion in pixels, so sub-frames per interval, grows with
+    it, until upsample.max_subframes caps it), scene/simulate not at all, tracks and pack by pixels x frames.
 
-    Two figures: core-hours reserved (stage wall seconds x the cores one worker held, what a cluster
-    bills) and CPU-hours used (the OS's CPU time of the run, process start-up included).
+    Two figures: core-hours reserved (wall seconds x the cores one worker held, what a cluster bills) and
+    CPU-hours used (the OS's CPU time of the measured run, process start-up included, scaled the same way).
     """
-    small, paper = load_config("preview").render, load_config("eventkubric").render
-    pixels_frames = (paper.width * paper.height * paper.num_frames) / (
-        small.width * small.height * small.num_frames)
-    render_scale = pixels_frames * paper.samples / small.samples
+    small, paper = load_config("preview"), load_config("eventkubric")
+    pixels_frames = (paper.render.width * paper.render.height * paper.render.num_frames) / (
+        small.render.width * small.render.height * small.render.num_frames)
+    motion = paper.render.width / small.render.width
+    scale = {"scene": 1.0, "simulate": 1.0, "render": pixels_frames * paper.render.samples / small.render.samples,
+             "upsample": pixels_frames * motion, "events": pixels_frames * motion,
+             "tracks": pixels_frames, "pack": pixels_frames}
     stages = preview["stage_s"]
-    before_render = stages["render"] + stages["scene"] + stages["simulate"]
-    scaled_wall = before_render * render_scale + (sum(stages.values()) - before_render) * pixels_frames
+    scaled = {k: stages[k] * scale[k] for k in stages}
+    wall = sum(scaled.values())
     cpu_ratio = preview["cpu_s_per_sample"] / max(sum(stages.values()), 1e-9)
-    return {"wall_s_per_sample_1_worker": round(scaled_wall, 1),
-            "core_hours_reserved_for_10000": round(scaled_wall * cores * PAPER_SAMPLES / 3600, 1),
-            "cpu_hours_used_for_10000": round(scaled_wall * cpu_ratio * PAPER_SAMPLES / 3600, 1),
-            "model": f"measured preview stages x{render_scale:.0f} for render (pixels*frames*spp) and "
-                     f"x{pixels_frames:.0f} for the rest (pixels*frames); {cores} cores per worker"}
+    return {"wall_s_per_sample_1_worker": round(wall, 1),
+            "stage_s": {k: round(v, 1) for k, v in scaled.items()},
+            "core_hours_reserved_for_10000": round(wall * cores * PAPER_SAMPLES / 3600),
+            "cpu_hours_used_for_10000": round(wall * cpu_ratio * PAPER_SAMPLES / 3600),
+            "scale": {k: round(v, 1) for k, v in scale.items()},
+            "model": "measured 1-worker preview stages scaled to 512x512x96 at 64 spp (render linear in "
+                     f"pixel-samples: an upper bound); {cores} cores per worker"}
 
 
 def run_benchmark(quick: bool) -> dict:
