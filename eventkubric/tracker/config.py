@@ -1,0 +1,189 @@
+"""Typed tracker configuration (model, losses, training, evaluation) read from `pipelines/train_*.toml`.
+
+Loading reuses `eventkubric.config.merge_into`, so an unknown key or a wrong type fails with one line
+naming the dotted key, exactly as for the pipeline presets.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from eventkubric.config import PRESET_DIR, _nest, merge_into, parse_override
+from eventkubric.errors import ConfigError
+
+
+def _fail(key: str, message: str) -> typing.NoReturn:
+    raise ConfigError(f"config key '{key}': {message}")
+
+
+def _positive(key: str, obj: Any, *names: str) -> None:
+    for name in names:
+        if not getattr(obj, name) > 0:
+            _fail(f"{key}.{name}", f"must be > 0, got {getattr(obj, name)}")
+
+
+@dataclass
+class ModelConfig:
+    """Network size; the defaults are the paper-size model (~45 M parameters)."""
+
+    in_channels: int = 10
+    encoder_width: int = 64  # channels of the first encoder stage (doubles per stage, three stages)
+    feature_dim: int = 128
+    pyramid_levels: int = 4
+    corr_radius: int = 3  # 7x7 neighbourhood
+    hidden_dim: int = 384
+    num_heads: int = 8
+    num_blocks: int = 6  # each block: one time-attention and one point-attention layer
+    mlp_ratio: float = 4.0
+    num_virtual_tracks: int = 64
+    displacement_frequencies: int = 10
+    window: int = 8
+    stride: int = 4
+    train_iterations: int = 4
+    eval_iterations: int = 6
+
+    def check(self, key: str) -> None:
+        _positive(key, self, "in_channels", "encoder_width", "feature_dim", "pyramid_levels", "hidden_dim",
+                  "num_heads", "num_blocks", "mlp_ratio", "num_virtual_tracks", "displacement_frequencies",
+                  "window", "stride", "train_iterations", "eval_iterations")
+        if self.corr_radius < 0:
+            _fail(f"{key}.corr_radius", f"must be >= 0, got {self.corr_radius}")
+        if self.hidden_dim % self.num_heads:
+            _fail(f"{key}.hidden_dim", f"{self.hidden_dim} is not divisible by num_heads={self.num_heads}")
+        if not self.stride <= self.window:
+            _fail(f"{key}.stride", f"must be <= window ({self.window}) so consecutive windows overlap or touch")
+
+
+@dataclass
+class LossConfig:
+    """Weights of L = w_tp L_tp + w_vis L_vis + w_fa L_fa; L_fa starts after `fa_start_step` steps."""
+
+    track_weight: float = 0.1
+    visibility_weight: float = 1.0
+    alignment_weight: float = 0.1
+    iteration_gamma: float = 0.8
+    fa_start_step: int = 0
+
+    def check(self, key: str) -> None:
+        for name in ("track_weight", "visibility_weight", "alignment_weight", "fa_start_step"):
+            if getattr(self, name) < 0:
+                _fail(f"{key}.{name}", f"must be >= 0, got {getattr(self, name)}")
+        if not 0 < self.iteration_gamma <= 1:
+            _fail(f"{key}.iteration_gamma", f"must be in (0, 1], got {self.iteration_gamma}")
+
+
+@dataclass
+class TrainConfig:
+    """Optimiser, schedule and bookkeeping (AdamW + one-cycle as in the paper)."""
+
+    steps: int = 200_000
+    batch_size: int = 1
+    lr: float = 5e-4
+    weight_decay: float = 1e-4
+    pct_start: float = 0.05
+    grad_clip: float = 1.0
+    seed: int = 0
+    num_workers: int = 2
+    checkpoint_every: int = 1000
+    log_every: int = 10
+    split: str = "train"
+    device: str = "auto"  # auto | cpu | cuda
+
+    def check(self, key: str) -> None:
+        _positive(key, self, "steps", "batch_size", "lr", "grad_clip", "checkpoint_every", "log_every")
+        if self.weight_decay < 0:
+            _fail(f"{key}.weight_decay", "must be >= 0")
+        if not 0 < self.pct_start < 1:
+            _fail(f"{key}.pct_start", f"must be in (0, 1), got {self.pct_start}")
+        if self.seed < 0 or self.num_workers < 0:
+            _fail(f"{key}.seed", "seed and num_workers must be >= 0")
+        if self.device not in ("auto", "cpu", "cuda"):
+            _fail(f"{key}.device", f"must be 'auto', 'cpu' or 'cuda', got '{self.device}'")
+
+
+@dataclass
+class DataConfig:
+    """Keyword arguments handed to `eventkubric.data.EventKubricDataset` (empty: the loader's defaults)."""
+
+    twins: bool = True  # ask the loader for time-inverted rotated twins (needed by L_fa)
+    options: dict = field(default_factory=dict)
+
+    def check(self, key: str) -> None:
+        if not isinstance(self.options, dict):
+            _fail(f"{key}.options", "must be a table of loader keyword arguments")
+
+
+@dataclass
+class TrackerConfig:
+    """Everything `eventkubric train` needs; stored inside every checkpoint."""
+
+    name: str = "train_etap"
+    model: ModelConfig = field(default_factory=ModelConfig)
+    loss: LossConfig = field(default_factory=LossConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    data: DataConfig = field(default_factory=DataConfig)
+
+    def check(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if dataclasses.is_dataclass(value):
+                value.check(f.name)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+def _merge(cfg: TrackerConfig, data: dict[str, Any]) -> None:
+    """`merge_into`, except that the free-form `data.options` table is taken as it is."""
+    data = dict(data)
+    options = data.get("data", {}).get("options") if isinstance(data.get("data"), dict) else None
+    if options is not None:
+        data["data"] = {k: v for k, v in data["data"].items() if k != "options"}
+        if not isinstance(options, dict):
+            _fail("data.options", "must be a table of loader keyword arguments")
+        cfg.data.options.update(options)
+    merge_into(cfg, data)
+
+
+def tracker_config_path(name_or_path: str | Path) -> Path:
+    """A `train_*` name in pipelines/ (e.g. 'train_tiny' or 'tiny') or a path to a TOML file."""
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists():
+        return path
+    stem = str(name_or_path)
+    stem = stem if stem.startswith("train_") else f"train_{stem}"
+    return PRESET_DIR / f"{stem}.toml"
+
+
+def load_tracker_config(name_or_path: str | Path = "train_etap", overrides: list[str] | tuple[str, ...] = ()
+                        ) -> TrackerConfig:
+    """Defaults, then the TOML file, then `key=value` overrides; validated at the end."""
+    path = tracker_config_path(name_or_path)
+    try:
+        with open(path, "rb") as handle:
+            data = tomllib.load(handle)
+    except FileNotFoundError:
+        raise ConfigError(f"tracker config '{path}' does not exist; pass pipelines/train_tiny.toml, "
+                          "pipelines/train_etap.toml or your own TOML file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"tracker config '{path}' is not valid TOML: {exc}") from None
+    cfg = TrackerConfig(name=path.stem)
+    _merge(cfg, data)
+    for text in overrides:
+        parts, value = parse_override(text)
+        _merge(cfg, _nest(parts, value))
+    cfg.check()
+    return cfg
+
+
+def tracker_config_from_dict(data: dict[str, Any]) -> TrackerConfig:
+    """Rebuild the config stored in a checkpoint."""
+    cfg = TrackerConfig()
+    _merge(cfg, data)
+    cfg.check()
+    return cfg

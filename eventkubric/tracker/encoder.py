@@ -1,0 +1,60 @@
+"""CNN encoder from C-channel event stacks to stride-4 feature maps, and the average-pooled pyramid."""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+STRIDE = 4
+
+
+class ResidualBlock(nn.Module):
+    """Two 3x3 convolutions with instance norm; a 1x1 projection on the skip when the shape changes."""
+
+    def __init__(self, in_ch: int, out_ch: int, stride: int = 1) -> None:
+        super().__init__()
+        self.conv1 = nn.Conv2d(in_ch, out_ch, 3, stride=stride, padding=1)
+        self.conv2 = nn.Conv2d(out_ch, out_ch, 3, padding=1)
+        self.norm1 = nn.InstanceNorm2d(out_ch)
+        self.norm2 = nn.InstanceNorm2d(out_ch)
+        self.skip = (nn.Identity() if stride == 1 and in_ch == out_ch
+                     else nn.Conv2d(in_ch, out_ch, 1, stride=stride))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        y = F.relu(self.norm1(self.conv1(x)))
+        y = self.norm2(self.conv2(y))
+        return F.relu(y + self.skip(x))
+
+
+class EventEncoder(nn.Module):
+    """[B, C, H, W] -> [B, feature_dim, ceil(H/4), ceil(W/4)].
+
+    Stem at stride 2, a stage at stride 4 and one at stride 8 whose output is upsampled and fused with the
+    stride-4 stage, so the features see a wide context but keep stride-4 resolution.
+    """
+
+    def __init__(self, in_channels: int, width: int, feature_dim: int) -> None:
+        super().__init__()
+        w1, w2, w3 = width, width * 3 // 2, width * 2
+        self.stem = nn.Sequential(nn.Conv2d(in_channels, w1, 7, stride=2, padding=3),
+                                  nn.InstanceNorm2d(w1), nn.ReLU())
+        self.stage1 = nn.Sequential(ResidualBlock(w1, w1), ResidualBlock(w1, w1))
+        self.stage2 = nn.Sequential(ResidualBlock(w1, w2, stride=2), ResidualBlock(w2, w2))
+        self.stage3 = nn.Sequential(ResidualBlock(w2, w3, stride=2), ResidualBlock(w3, w3))
+        self.fuse = nn.Sequential(nn.Conv2d(w2 + w3, w3, 3, padding=1), nn.InstanceNorm2d(w3), nn.ReLU(),
+                                  nn.Conv2d(w3, feature_dim, 1))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        s4 = self.stage2(self.stage1(self.stem(x)))
+        s8 = self.stage3(s4)
+        up = F.interpolate(s8, size=s4.shape[-2:], mode="bilinear", align_corners=False)
+        return self.fuse(torch.cat([s4, up], dim=1))
+
+
+def feature_pyramid(fmaps: torch.Tensor, levels: int) -> list[torch.Tensor]:
+    """Level 0 is the stride-4 map; each further level halves it by 2x2 average pooling."""
+    pyramid = [fmaps]
+    for _ in range(levels - 1):
+        pyramid.append(F.avg_pool2d(pyramid[-1], 2, ceil_mode=True))
+    return pyramid

@@ -1,0 +1,72 @@
+"""TAP evaluation of a tracker on loader items, beside a zero-motion baseline for context.
+
+Loader items hold tracks as [T, N, 2] (x, y), visibility [T, N] and queries [N, 3] as (t, x, y); they are
+turned into the TAP-Vid arrays of `tap_metrics` and rescaled to 256x256, where the thresholds 1..16 px
+are defined (the same as scaling the thresholds to the input resolution).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Dataset
+
+from eventkubric.tracker.metrics import tap_metrics, to_tapvid_scale
+from eventkubric.tracker.model import ETAPTracker
+from eventkubric.tracker.train import to_device
+
+SUMMARY_KEYS = ("average_jaccard", "average_pts_within_thresh", "occlusion_accuracy")
+
+
+def tapvid_arrays(batch: dict, pred_tracks: torch.Tensor, pred_visible: torch.Tensor):
+    """Loader-layout tensors -> the five TAP-Vid arrays at 256x256 scale."""
+    height, width = batch["representations"].shape[-2:]
+    queries = batch["queries"].cpu().numpy()
+    query_points = np.stack([queries[..., 0], queries[..., 2], queries[..., 1]], axis=-1)
+    query_points[..., 1:] = to_tapvid_scale(query_points[..., 1:][..., ::-1], width, height)[..., ::-1]
+    gt_tracks = to_tapvid_scale(batch["tracks"].cpu().numpy().transpose(0, 2, 1, 3), width, height)
+    gt_occluded = batch["visibility"].cpu().numpy().transpose(0, 2, 1) < 0.5
+    pred = to_tapvid_scale(pred_tracks.cpu().numpy().transpose(0, 2, 1, 3), width, height)
+    pred_occluded = ~pred_visible.cpu().numpy().transpose(0, 2, 1)
+    return query_points, gt_occluded, gt_tracks, pred_occluded, pred
+
+
+def zero_motion(batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
+    """Every point stays at its query position and is always visible."""
+    queries, tracks = batch["queries"], batch["tracks"]
+    pred = queries[:, None, :, 1:].expand_as(tracks)
+    return pred, torch.ones(tracks.shape[:3], dtype=torch.bool, device=tracks.device)
+
+
+@torch.no_grad()
+def evaluate(model: ETAPTracker, dataset: Dataset, query_mode: str = "first", batch_size: int = 1,
+             device: str | torch.device = "cpu", num_workers: int = 0) -> dict:
+    """Mean over videos of every TAP-Vid metric, for the model and for the zero-motion baseline."""
+    model = model.to(device).eval()
+    per_video: dict[str, dict[str, list[np.ndarray]]] = {"model": {}, "zero_motion": {}}
+    loader = DataLoader(dataset, batch_size=batch_size, shuffle=False, num_workers=num_workers)
+    videos = 0
+    for batch in loader:
+        batch = to_device(batch, device)
+        out = model(batch["representations"], batch["queries"])
+        predictions = {"model": (out.tracks, torch.sigmoid(out.visibility_logits) > 0.5),
+                       "zero_motion": zero_motion(batch)}
+        for name, (tracks, visible) in predictions.items():
+            scores = tap_metrics(*tapvid_arrays(batch, tracks, visible), query_mode=query_mode)
+            for key, value in scores.items():
+                per_video[name].setdefault(key, []).append(value)
+        videos += batch["tracks"].shape[0]
+    result: dict = {"num_videos": videos, "query_mode": query_mode}
+    for name, scores in per_video.items():
+        result[name] = {key: float(np.nanmean(np.concatenate(values))) for key, values in scores.items()}
+    return result
+
+
+def format_summary(result: dict) -> str:
+    """A small table of the headline numbers for the terminal."""
+    lines = [f"{'':<12}" + "".join(f"{k:>28}" for k in SUMMARY_KEYS)]
+    for name in ("model", "zero_motion"):
+        lines.append(f"{name:<12}" + "".join(f"{result[name][k]:>28.4f}" for k in SUMMARY_KEYS))
+    lines.append(f"({result['num_videos']} videos, query mode '{result['query_mode']}', thresholds "
+                 "1/2/4/8/16 px at 256x256)")
+    return "\n".join(lines)

@@ -1,0 +1,172 @@
+"""ETAP-style point tracker: event-stack encoder, correlation tokens, iterative transformer updates.
+
+Tracks are refined over sliding windows of `window` steps moved by `stride`; the overlapping steps of a
+window start from the previous window's estimates (positions, visibility, descriptors), so long sequences
+are tracked with bounded memory. Queries may start at any step: a track joins the first window that
+contains its query step and is kept out of point attention until then.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from eventkubric.errors import InputError
+from eventkubric.tracker.config import ModelConfig
+from eventkubric.tracker.embeddings import fourier_features, sincos_1d, sincos_2d
+from eventkubric.tracker.encoder import EventEncoder, feature_pyramid
+from eventkubric.tracker.sampling import correlation, sample_features
+from eventkubric.tracker.transformer import UpdateTransformer
+
+
+@dataclass
+class WindowOutput:
+    """One window's estimates: per-iteration tracks [B, S, N, 2] and final visibility logits [B, S, N]."""
+
+    start: int
+    tracks: list[torch.Tensor]
+    visibility_logits: torch.Tensor
+    active: torch.Tensor  # [B, N] tracks whose query step lies at or before this window's last step
+    descriptors: torch.Tensor  # [B, S, N, D] final descriptors (detached), carried into the next window
+
+
+@dataclass
+class TrackerOutput:
+    """Whole-sequence tracks [B, T, N, 2] and visibility logits [B, T, N], plus what the losses need."""
+
+    tracks: torch.Tensor
+    visibility_logits: torch.Tensor
+    windows: list[WindowOutput]
+    fmaps: torch.Tensor  # [B, T, D, h, w] stride-4 features
+
+
+def window_starts(num_steps: int, window: int, stride: int) -> list[int]:
+    """Start steps of the sliding windows; the last one may run past the end (padded by repetition)."""
+    if num_steps <= window:
+        return [0]
+    return [i * stride for i in range(math.ceil((num_steps - window) / stride) + 1)]
+
+
+class ETAPTracker(nn.Module):
+    """forward(representations [B, T, C, H, W], queries [B, N, 3] as (t, x, y)) -> TrackerOutput."""
+
+    def __init__(self, cfg: ModelConfig) -> None:
+        super().__init__()
+        self.cfg = cfg
+        d, h = cfg.feature_dim, cfg.hidden_dim
+        self.encoder = EventEncoder(cfg.in_channels, cfg.encoder_width, d)
+        corr_dim = cfg.pyramid_levels * (2 * cfg.corr_radius + 1) ** 2
+        disp_dim = 2 * (2 * cfg.displacement_frequencies + 1)
+        self.token_proj = nn.Linear(disp_dim + corr_dim + d + 1, h)
+        self.transformer = UpdateTransformer(h, cfg.num_heads, cfg.mlp_ratio, cfg.num_blocks,
+                                             cfg.num_virtual_tracks)
+        self.out_norm = nn.LayerNorm(h)
+        self.head = nn.Linear(h, 2 + d)
+        nn.init.normal_(self.head.weight, std=0.01)
+        nn.init.zeros_(self.head.bias)
+        self.desc_update = nn.Sequential(nn.LayerNorm(d), nn.Linear(d, d), nn.GELU())
+        self.vis_head = nn.Linear(d, 1)
+
+    def encode(self, representations: torch.Tensor) -> torch.Tensor:
+        """[B, T, C, H, W] -> stride-4 features [B, T, D, h, w]."""
+        b, t = representations.shape[:2]
+        fmaps = self.encoder(representations.flatten(0, 1))
+        return fmaps.reshape(b, t, *fmaps.shape[1:])
+
+    def _check_inputs(self, representations: torch.Tensor, queries: torch.Tensor) -> None:
+        if representations.dim() != 5 or representations.shape[2] != self.cfg.in_channels:
+            raise InputError(f"representations must be [B, T, {self.cfg.in_channels}, H, W], got "
+                             f"{list(representations.shape)}; set model.in_channels to the loader's C")
+        if queries.dim() != 3 or queries.shape[-1] != 3 or queries.shape[0] != representations.shape[0]:
+            raise InputError(f"queries must be [B, N, 3] as (t, x, y), got {list(queries.shape)}")
+
+    def forward(self, representations: torch.Tensor, queries: torch.Tensor, iterations: int | None = None,
+                fmaps: torch.Tensor | None = None) -> TrackerOutput:
+        self._check_inputs(representations, queries)
+        cfg = self.cfg
+        iterations = iterations or (cfg.train_iterations if self.training else cfg.eval_iterations)
+        fmaps = self.encode(representations) if fmaps is None else fmaps
+        b, t = fmaps.shape[:2]
+        n = queries.shape[1]
+        q_t = queries[..., 0].round().long().clamp(0, t - 1)
+        q_xy = queries[..., 1:]
+        at_query = sample_features(fmaps, q_xy[:, None].expand(b, t, n, 2))  # [B, T, N, D]
+        query_desc = at_query.gather(1, q_t[:, None, :, None].expand(b, 1, n, at_query.shape[-1]))[:, 0]
+
+        tracks = q_xy[:, None].repeat(1, t, 1, 1)
+        vis_logits = torch.zeros(b, t, n, device=fmaps.device, dtype=fmaps.dtype)
+        windows: list[WindowOutput] = []
+        for start in window_starts(t, cfg.window, cfg.stride):
+            previous = windows[-1] if windows else None
+            window = self._track_window(fmaps, start, q_t, q_xy, query_desc, previous, iterations)
+            windows.append(window)
+            stop = min(start + cfg.window, t)
+            keep = window.active[:, None, :]
+            tracks[:, start:stop] = torch.where(keep[..., None], window.tracks[-1][:, :stop - start],
+                                                tracks[:, start:stop])
+            vis_logits[:, start:stop] = torch.where(keep, window.visibility_logits[:, :stop - start],
+                                                    vis_logits[:, start:stop])
+        before_query = torch.arange(t, device=fmaps.device)[None, :, None] < q_t[:, None, :]
+        tracks = torch.where(before_query[..., None], q_xy[:, None], tracks)
+        return TrackerOutput(tracks, vis_logits, windows, fmaps)
+
+    def _initial_state(self, start: int, q_t: torch.Tensor, q_xy: torch.Tensor, query_desc: torch.Tensor,
+                       previous: WindowOutput | None):
+        """Positions, visibility probabilities and descriptors a window starts from."""
+        s, stride = self.cfg.window, self.cfg.stride
+        b, n = q_t.shape
+        coords = q_xy[:, None].expand(b, s, n, 2)
+        vis = torch.ones(b, s, n, device=q_xy.device, dtype=q_xy.dtype)
+        desc = query_desc[:, None].expand(b, s, n, query_desc.shape[-1])
+        if previous is not None:
+            prev_desc = previous.descriptors
+            carried = previous.active[:, None, :]
+            prev_xy = previous.tracks[-1].detach()
+            overlap = s - stride
+            new_xy = torch.cat([prev_xy[:, stride:], prev_xy[:, -1:].expand(b, stride, n, 2)], dim=1)
+            prev_vis = torch.sigmoid(previous.visibility_logits.detach())
+            new_vis = torch.cat([prev_vis[:, stride:], prev_vis[:, -1:].expand(b, stride, n)], dim=1)
+            new_desc = torch.cat([prev_desc[:, stride:], desc[:, overlap:]], dim=1)
+            coords = torch.where(carried[..., None], new_xy, coords)
+            vis = torch.where(carried, new_vis, vis)
+            desc = torch.where(carried[..., None], new_desc, desc)
+        steps = torch.arange(start, start + s, device=q_xy.device)
+        before = steps[None, :, None] < q_t[:, None, :]
+        coords = torch.where(before[..., None], q_xy[:, None], coords)
+        return coords, vis, desc
+
+    def _track_window(self, fmaps: torch.Tensor, start: int, q_t: torch.Tensor, q_xy: torch.Tensor,
+                      query_desc: torch.Tensor, previous: WindowOutput | None, iterations: int
+                      ) -> WindowOutput:
+        cfg = self.cfg
+        b, t = fmaps.shape[:2]
+        s = cfg.window
+        frames = torch.arange(start, start + s, device=fmaps.device).clamp(max=t - 1)
+        win = fmaps[:, frames]
+        pyramid = [level.reshape(b, s, *level.shape[1:])
+                   for level in feature_pyramid(win.flatten(0, 1), cfg.pyramid_levels)]
+        active = q_t < start + s
+        coords, vis, desc = self._initial_state(start, q_t, q_xy, query_desc, previous)
+        time_code = sincos_1d(torch.arange(s, device=fmaps.device), cfg.hidden_dim)[None, :, None]
+        estimates = []
+        for _ in range(iterations):
+            coords = coords.detach()
+            corr = correlation(pyramid, coords, desc, cfg.corr_radius)
+            disp = fourier_features(coords - coords[:, :1], cfg.displacement_frequencies)
+            tokens = self.token_proj(torch.cat([disp, corr, desc, vis[..., None]], dim=-1))
+            tokens = tokens + sincos_2d(coords, cfg.hidden_dim) + time_code
+            out = self.transformer(tokens.transpose(1, 2), active).transpose(1, 2)
+            delta = self.head(self.out_norm(out))
+            coords = coords + delta[..., :2]
+            desc = desc + self.desc_update(delta[..., 2:])
+            logits = self.vis_head(desc).squeeze(-1)
+            vis = torch.sigmoid(logits).detach()
+            estimates.append(coords)
+        return WindowOutput(start, estimates, logits, active, desc.detach())
+
+
+def count_parameters(model: nn.Module) -> int:
+    return sum(p.numel() for p in model.parameters())

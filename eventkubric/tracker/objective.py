@@ -1,0 +1,44 @@
+"""The training objective as one module, so DDP wraps a single forward that returns every loss."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from eventkubric.tracker.config import LossConfig
+from eventkubric.tracker.losses import (feature_alignment_loss, mirror_steps, track_loss, twin_descriptors,
+                                        visibility_loss)
+from eventkubric.tracker.model import ETAPTracker
+
+
+class TrainingObjective(nn.Module):
+    """forward(batch, align) -> {'total', 'track', 'visibility', 'alignment'} scalar tensors.
+
+    L = w_tp L_tp + w_vis L_vis + w_fa L_fa. L_fa needs the batch's `twin` entry (the loader's
+    time-inverted rotated twin); `align` False (before `fa_start_step`) or no twin leaves it at 0.
+    """
+
+    def __init__(self, tracker: ETAPTracker, cfg: LossConfig) -> None:
+        super().__init__()
+        self.tracker = tracker
+        self.cfg = cfg
+
+    def forward(self, batch: dict, align: bool) -> dict[str, torch.Tensor]:
+        queries, tracks, visibility = batch["queries"], batch["tracks"], batch["visibility"]
+        out = self.tracker(batch["representations"], queries)
+        losses = {"track": track_loss(out, tracks, visibility, queries, self.cfg.iteration_gamma),
+                  "visibility": visibility_loss(out, visibility, queries)}
+        twin = batch.get("twin")
+        if align and twin is not None and self.cfg.alignment_weight > 0:
+            twin_fmaps = self.tracker.encode(twin["representations"])
+            step_index = twin.get("step_index")
+            d, d_twin = twin_descriptors(out.fmaps, tracks, twin_fmaps, twin["tracks"], step_index,
+                                         twin.get("point_index"))
+            mask = (visibility > 0.5) & (mirror_steps(twin["visibility"], step_index) > 0.5)
+            losses["alignment"] = feature_alignment_loss(d, d_twin, mask)
+        else:
+            losses["alignment"] = tracks.new_zeros(())
+        losses["total"] = (self.cfg.track_weight * losses["track"]
+                           + self.cfg.visibility_weight * losses["visibility"]
+                           + self.cfg.alignment_weight * losses["alignment"])
+        return losses

@@ -1,0 +1,151 @@
+"""The training loop: AdamW + one-cycle, gradient clipping, exact resume, CSV loss log, progress bar.
+
+A run folder holds `config.json`, `losses.csv` and `checkpoints/last.pt`. Training in a folder that
+already has a checkpoint resumes it: model, optimiser, schedule, RNG states and the position inside the
+epoch are restored, so the resumed run produces the same losses as an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import time
+from pathlib import Path
+
+import torch
+from torch.nn.parallel import DistributedDataParallel
+from torch.utils.data import DataLoader, Dataset
+from tqdm import tqdm
+
+from eventkubric.errors import ConfigError, InputError
+from eventkubric.tracker import distributed
+from eventkubric.tracker.checkpoint import load_checkpoint, restore_rng, rng_state, save_checkpoint
+from eventkubric.tracker.config import TrackerConfig
+from eventkubric.tracker.model import ETAPTracker
+from eventkubric.tracker.objective import TrainingObjective
+from eventkubric.tracker.sampler import ResumableSampler
+
+LOG_COLUMNS = ["step", "epoch", "lr", "total", "track", "visibility", "alignment", "seconds"]
+
+
+def to_device(batch, device: torch.device):
+    if isinstance(batch, dict):
+        return {key: to_device(value, device) for key, value in batch.items()}
+    return batch.to(device, non_blocking=True) if isinstance(batch, torch.Tensor) else batch
+
+
+def build_optimiser(model: torch.nn.Module, cfg: TrackerConfig):
+    optimiser = torch.optim.AdamW(model.parameters(), lr=cfg.train.lr, weight_decay=cfg.train.weight_decay)
+    schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, max_lr=cfg.train.lr, total_steps=cfg.train.steps,
+                                                   pct_start=cfg.train.pct_start, anneal_strategy="cos")
+    return optimiser, schedule
+
+
+class RunLog:
+    """losses.csv, truncated to the checkpoint's step on resume so no row appears twice."""
+
+    def __init__(self, path: Path, resume_step: int) -> None:
+        self.path = path
+        rows = []
+        if resume_step > 0 and path.is_file():
+            with open(path, newline="") as handle:
+                rows = [r for r in csv.DictReader(handle) if int(r["step"]) <= resume_step]
+        with open(path, "w", newline="") as handle:
+            writer = csv.DictWriter(handle, LOG_COLUMNS)
+            writer.writeheader()
+            writer.writerows(rows)
+
+    def append(self, row: dict) -> None:
+        with open(self.path, "a", newline="") as handle:
+            csv.DictWriter(handle, LOG_COLUMNS).writerow(row)
+
+
+def _resume_state(run_dir: Path, cfg: TrackerConfig) -> dict | None:
+    path = run_dir / "checkpoints" / "last.pt"
+    if not path.is_file():
+        return None
+    state = load_checkpoint(path)
+    if state["config"] != cfg.to_dict():
+        raise ConfigError(f"'{run_dir}' holds a run trained with a different config; pass a new --out "
+                          "folder or the same config to resume it")
+    return state
+
+
+def train(cfg: TrackerConfig, dataset: Dataset, run_dir: str | Path, stop_after: int | None = None,
+          progress: bool = True) -> dict:
+    """Train until `cfg.train.steps` (or `stop_after`, for a planned interruption); returns a summary."""
+    run_dir = Path(run_dir)
+    ctx = distributed.setup(cfg.train.device)
+    per_rank = len(dataset) // ctx.world_size
+    if per_rank < cfg.train.batch_size:
+        raise InputError(f"the dataset has {len(dataset)} items, fewer than batch_size "
+                         f"{cfg.train.batch_size} x {ctx.world_size} process(es); lower train.batch_size")
+    torch.manual_seed(cfg.train.seed)
+    tracker = ETAPTracker(cfg.model)
+    objective = TrainingObjective(tracker, cfg.loss).to(ctx.device)
+    optimiser, schedule = build_optimiser(objective, cfg)
+    state = _resume_state(run_dir, cfg)
+    step, epoch, position = 0, 0, 0
+    if state is not None:
+        tracker.load_state_dict(state["model"])
+        optimiser.load_state_dict(state["optimizer"])
+        schedule.load_state_dict(state["scheduler"])
+        step, epoch, position = state["step"], state["epoch"], state["position"]
+        restore_rng(state["rng"])
+    model = DistributedDataParallel(objective) if ctx.world_size > 1 else objective
+    if ctx.is_main:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        (run_dir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2, sort_keys=True) + "\n")
+        log = RunLog(run_dir / "losses.csv", step)
+    sampler = ResumableSampler(len(dataset), cfg.train.seed, ctx.rank, ctx.world_size)
+    target = cfg.train.steps if stop_after is None else min(stop_after, cfg.train.steps)
+    bar = tqdm(total=target, initial=step, desc="train", unit="step", disable=not (progress and ctx.is_main))
+
+    def checkpoint() -> None:
+        if ctx.is_main:
+            save_checkpoint(run_dir / "checkpoints" / "last.pt", {
+                "config": cfg.to_dict(), "model": tracker.state_dict(), "optimizer": optimiser.state_dict(),
+                "scheduler": schedule.state_dict(), "step": step, "epoch": epoch, "position": position,
+                "rng": rng_state()})
+        distributed.barrier()
+
+    model.train()
+    started = time.perf_counter()
+    while step < target:
+        sampler.set_position(epoch, position * cfg.train.batch_size)
+        loader = DataLoader(dataset, batch_size=cfg.train.batch_size, sampler=sampler, drop_last=True,
+                            num_workers=cfg.train.num_workers, persistent_workers=False,
+                            generator=torch.Generator().manual_seed(cfg.train.seed * 7919 + epoch))
+        for batch in loader:
+            losses = model(to_device(batch, ctx.device), align=step >= cfg.loss.fa_start_step)
+            optimiser.zero_grad(set_to_none=True)
+            losses["total"].backward()
+            torch.nn.utils.clip_grad_norm_(objective.parameters(), cfg.train.grad_clip)
+            lr = schedule.get_last_lr()[0]
+            optimiser.step()
+            schedule.step()
+            step, position = step + 1, position + 1
+            names = ["total", "track", "visibility", "alignment"]
+            values = distributed.mean_over_ranks(torch.stack([losses[k].detach() for k in names])).tolist()
+            if ctx.is_main and (step % cfg.train.log_every == 0 or step == target):
+                log.append({"step": step, "epoch": epoch, "lr": f"{lr:.6e}",
+                            **{k: f"{v:.8f}" for k, v in zip(names, values)},
+                            "seconds": f"{time.perf_counter() - started:.3f}"})
+            bar.update(1)
+            bar.set_postfix(loss=f"{values[0]:.4f}")
+            if step % cfg.train.checkpoint_every == 0 or step == target:
+                checkpoint()
+            if step >= target:
+                break
+        else:
+            epoch, position = epoch + 1, 0
+    bar.close()
+    summary = {"step": step, "epoch": epoch, "run_dir": str(run_dir), "world_size": ctx.world_size}
+    distributed.teardown()
+    return summary
+
+
+def read_log(run_dir: str | Path) -> list[dict[str, float]]:
+    """losses.csv as a list of rows of numbers."""
+    with open(Path(run_dir) / "losses.csv", newline="") as handle:
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(handle)]
