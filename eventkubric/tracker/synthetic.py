@@ -140,11 +140,17 @@ class MovingBlobsDataset(Dataset):
         self.height, self.width, self.num_tracks = height, width, num_tracks
         self.channels, self.num_blobs, self.seed = channels, num_blobs, seed
         self.twins, self.twin_rotation, self.query_steps = twins, twin_rotation, query_steps
+        self._cache: dict[int, dict] = {}  # items are pure functions of (seed, index): render once
 
     def __len__(self) -> int:
         return self.num_samples
 
     def __getitem__(self, index: int) -> dict:
+        if index not in self._cache:
+            self._cache[index] = self._render(index)
+        return self._cache[index]
+
+    def _render(self, index: int) -> dict:
         rng = stage_rng(self.seed, index, "tracker-synthetic")
         scene = BlobScene(rng, self.width, self.height, self.num_blobs)
         tracks, visible = scene.tracks(rng, self.num_tracks, self.num_steps)

@@ -131,8 +131,8 @@ def train(cfg: TrackerConfig, dataset: Dataset, run_dir: str | Path, stop_after:
                 log.append({"step": step, "epoch": epoch, "lr": f"{lr:.6e}",
                             **{k: f"{v:.8f}" for k, v in zip(names, values)},
                             "seconds": f"{time.perf_counter() - started:.3f}"})
+            bar.set_postfix(loss=f"{values[0]:.4f}", refresh=False)
             bar.update(1)
-            bar.set_postfix(loss=f"{values[0]:.4f}")
             if step % cfg.train.checkpoint_every == 0 or step == target:
                 checkpoint()
             if step >= target:

@@ -1,0 +1,34 @@
+"""Train the ETAP-style tracker: `eventkubric train --config pipelines/train_tiny.toml --data DIR --out RUN`.
+
+Rerunning with the same --out resumes from RUN/checkpoints/last.pt. For several GPUs launch the same
+command through torchrun (e.g. `torchrun --nproc_per_node 4 -m eventkubric train ...`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from eventkubric.tracker.config import load_tracker_config
+from eventkubric.tracker.datasets import open_dataset
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", default="train_etap",
+                        help="tracker TOML file or a train_* name in pipelines/ (default: train_etap)")
+    parser.add_argument("--data", required=True, help="dataset folder, or synthetic:N for moving blobs")
+    parser.add_argument("--out", required=True, help="run folder (checkpoints, losses.csv); resumed if present")
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                        help="override one key, e.g. --set train.steps=100 (repeatable)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    from eventkubric.tracker.train import train
+
+    cfg = load_tracker_config(args.config, args.overrides)
+    twins = cfg.data.twins and cfg.loss.alignment_weight > 0
+    dataset = open_dataset(args.data, cfg.train.split, cfg, twins=twins)
+    summary = train(cfg, dataset, args.out, progress=not args.no_progress)
+    print(json.dumps(summary))
+    return 0
