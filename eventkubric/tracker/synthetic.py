@@ -79,10 +79,10 @@ class BlobScene:
         return value
 
     def covered(self, xy: np.ndarray, tau: np.ndarray, above: int) -> np.ndarray:
-        """[T, N] whether a disc nearer than layer `above` covers the points at those times."""
+        """[T, N] whether a disc nearer than layer `above` covers the points (its soft edge included)."""
         hidden = np.zeros(xy.shape[:-1], dtype=bool)
         for blob in self.layers[above + 1:]:
-            hidden |= np.linalg.norm(xy - blob.centre(tau)[:, None], axis=-1) < blob.radius
+            hidden |= np.linalg.norm(xy - blob.centre(tau)[:, None], axis=-1) < blob.radius + 0.5
         return hidden
 
     def tracks(self, rng: np.random.Generator, num_tracks: int, num_steps: int):
@@ -150,10 +150,15 @@ class MovingBlobsDataset(Dataset):
             self._cache[index] = self._render(index)
         return self._cache[index]
 
-    def _render(self, index: int) -> dict:
+    def scene(self, index: int) -> tuple[BlobScene, np.ndarray, np.ndarray, np.random.Generator]:
+        """The scene of item `index` with its tracks [T, N, 2] and visibility [T, N]."""
         rng = stage_rng(self.seed, index, "tracker-synthetic")
         scene = BlobScene(rng, self.width, self.height, self.num_blobs)
         tracks, visible = scene.tracks(rng, self.num_tracks, self.num_steps)
+        return scene, tracks, visible, rng
+
+    def _render(self, index: int) -> dict:
+        scene, tracks, visible, rng = self.scene(index)
         steps = [np.flatnonzero(v) for v in visible.T]
         q_t = np.array([s[0] if self.query_steps == "first" else rng.choice(s) for s in steps])
         n = np.arange(self.num_tracks)

@@ -1,0 +1,100 @@
+"""Model forward on the tiny config: shapes, gradients, sliding windows, queries at any step."""
+
+import pytest
+import torch
+
+from eventkubric.errors import InputError
+from eventkubric.tracker.config import ModelConfig, load_tracker_config
+from eventkubric.tracker.losses import track_loss, visibility_loss
+from eventkubric.tracker.model import ETAPTracker, count_parameters, window_starts
+
+
+def _inputs(b=2, t=10, n=6, size=32, channels=10, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    reps = torch.randn(b, t, channels, size, size, generator=g)
+    queries = torch.cat([torch.randint(0, t, (b, n, 1), generator=g).float(),
+                         torch.rand(b, n, 2, generator=g) * (size - 1)], dim=-1)
+    return reps, queries
+
+
+def test_window_starts_cover_sequences_of_any_length():
+    assert window_starts(8, 8, 4) == [0]
+    assert window_starts(5, 8, 4) == [0]
+    assert window_starts(10, 8, 4) == [0, 4]  # 10 is no multiple of the stride: the last window is padded
+    assert window_starts(24, 8, 4) == [0, 4, 8, 12, 16]
+    for t in range(1, 40):
+        starts = window_starts(t, 8, 4)
+        assert starts[-1] + 8 >= t and all(b - a == 4 for a, b in zip(starts, starts[1:]))
+
+
+def test_forward_shapes_and_iterations(tiny_config):
+    model = ETAPTracker(tiny_config.model)
+    reps, queries = _inputs(t=10)
+    out = model.train()(reps, queries)
+    assert out.tracks.shape == (2, 10, 6, 2) and out.visibility_logits.shape == (2, 10, 6)
+    assert [w.start for w in out.windows] == [0, 4]
+    assert all(len(w.tracks) == 4 and w.tracks[0].shape == (2, 8, 6, 2) for w in out.windows)
+    assert out.fmaps.shape == (2, 10, 16, 8, 8)  # stride 4
+    with torch.no_grad():
+        assert len(model.eval()(reps, queries).windows[0].tracks) == 6
+    # the padded tail: steps 8, 9 come from the last window, steps 4..7 were overwritten by it too
+    last = out.windows[-1]
+    active = last.active[:, None, :, None]
+    q = queries[:, None, :, 1:]
+    t_idx = torch.arange(10)[None, 4:, None, None]
+    expected = torch.where(active & (t_idx >= queries[:, None, :, :1].round()), last.tracks[-1][:, :6], q)
+    assert torch.allclose(out.tracks[:, 4:], expected)
+
+
+def test_gradients_reach_the_encoder_and_every_part(tiny_config):
+    model = ETAPTracker(tiny_config.model).train()
+    reps, queries = _inputs(t=10, seed=1)
+    out = model(reps, queries)
+    gt = queries[:, None, :, 1:] + torch.randn(2, 10, 6, 2)
+    visibility = (torch.rand(2, 10, 6) > 0.3).float()
+    loss = track_loss(out, gt, visibility, queries) + visibility_loss(out, visibility, queries)
+    loss.backward()
+    for name in ("encoder.stem.0.weight", "token_proj.weight", "transformer.point_layers.0.virtual",
+                 "vis_head.weight", "desc_update.1.weight"):
+        grad = dict(model.named_parameters())[name].grad
+        assert grad is not None and torch.isfinite(grad).all() and grad.abs().sum() > 0, name
+
+
+def test_a_late_query_does_not_affect_earlier_windows(tiny_config):
+    """A track whose query lies in the last window stays at its query and is masked out before."""
+    model = ETAPTracker(tiny_config.model).eval()
+    reps, queries = _inputs(b=1, t=12, n=5, seed=2)
+    queries[0, :4, 0] = 0
+    queries[0, 4, 0] = 10  # only windows starting at 4 and 8 contain step 10... window 0 does not
+    moved = queries.clone()
+    moved[0, 4, 1:] += 7.0
+    with torch.no_grad():
+        a, b = model(reps, queries), model(reps, moved)
+    assert not a.windows[0].active[0, 4] and a.windows[-1].active[0, 4]
+    assert torch.allclose(a.windows[0].tracks[-1][0, :, :4], b.windows[0].tracks[-1][0, :, :4], atol=1e-6)
+    assert torch.equal(a.tracks[0, :10, 4], queries[0, 4, 1:].expand(10, 2))
+    assert not torch.allclose(a.tracks[0, 11, 4], b.tracks[0, 11, 4])
+
+
+def test_paper_size_model_has_about_45M_parameters():
+    cfg = load_tracker_config("train_etap")
+    n = count_parameters(ETAPTracker(cfg.model))
+    assert 40e6 < n < 50e6
+    assert cfg.model.pyramid_levels * (2 * cfg.model.corr_radius + 1) ** 2 == 196
+
+
+def test_wrong_input_shapes_are_rejected(tiny_config):
+    model = ETAPTracker(tiny_config.model)
+    reps, queries = _inputs(channels=3)
+    with pytest.raises(InputError, match="in_channels"):
+        model(reps, queries)
+    with pytest.raises(InputError, match="queries"):
+        model(_inputs()[0], queries[..., :2])
+
+
+def test_model_config_rejects_impossible_sizes():
+    from eventkubric.errors import ConfigError
+    with pytest.raises(ConfigError, match="model.stride"):
+        load_tracker_config("train_tiny", ["model.stride=9"])
+    with pytest.raises(ConfigError, match="num_heads"):
+        ModelConfig(hidden_dim=30, num_heads=4).check("model")

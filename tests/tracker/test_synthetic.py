@@ -1,0 +1,58 @@
+"""The synthetic moving-blobs items: tracks follow the texture, twins are exact time inversions."""
+
+import numpy as np
+import pytest
+import torch
+
+from eventkubric.tracker.sampling import sample_features
+from eventkubric.tracker.synthetic import MovingBlobsDataset, rotate_points
+
+
+def test_items_follow_the_loader_contract():
+    item = MovingBlobsDataset(num_steps=9, num_tracks=12, height=24, width=40)[0]
+    assert item["representations"].shape == (9, 10, 24, 40)
+    assert item["tracks"].shape == (9, 12, 2) and item["visibility"].shape == (9, 12)
+    assert item["queries"].shape == (12, 3)
+    assert all(v.dtype == torch.float32 for v in item.values())
+    q_t = item["queries"][:, 0].long()
+    n = torch.arange(12)
+    assert torch.all(item["visibility"][q_t, n] == 1)  # queried where visible
+    assert torch.allclose(item["queries"][:, 1:], item["tracks"][q_t, n])
+
+
+def test_visible_track_points_keep_their_brightness():
+    """Brightness constancy: the texture under a visible track point is the same at every step."""
+    ds = MovingBlobsDataset(num_steps=10, num_tracks=40, seed=3)
+    scene, tracks, visible, _ = ds.scene(0)
+    values = np.stack([scene.intensity(tracks[t], float(t)) for t in range(10)])
+    for n in range(40):
+        v = values[visible[:, n], n]
+        assert np.ptp(v) < 1e-9, n
+    # the points do move, so constancy is not trivially true
+    assert np.abs(tracks[-1] - tracks[0]).max() > 5.0
+
+
+@pytest.mark.parametrize("k", [0, 1, 3])
+def test_twin_is_the_rotated_time_inversion(k):
+    ds = MovingBlobsDataset(num_steps=7, num_tracks=10, height=32, width=24, twins=True, twin_rotation=k)
+    item = ds[0]
+    twin = item["twin"]
+    rep, twin_rep = item["representations"], twin["representations"]
+    last = 6
+    # channel 0 holds the change over one step: running time backwards negates the next step's change
+    for t in range(last):
+        expected = -torch.rot90(rep[t + 1, 0], k, dims=(-2, -1))
+        assert torch.allclose(twin_rep[last - t, 0], expected, atol=1e-5)
+    # rotated tracks land where the rotated images have the same content
+    rotated = torch.rot90(rep, k, dims=(-2, -1))
+    here = sample_features(rep[None], item["tracks"][None], cell=1)
+    there = sample_features(rotated[None], twin["tracks"].flip(0)[None], cell=1)
+    assert torch.allclose(here, there, atol=1e-4)
+    assert torch.equal(twin["visibility"], item["visibility"].flip(0))
+    assert twin["step_index"].tolist() == list(range(last, -1, -1))
+
+
+def test_rotate_points_four_quarter_turns_is_identity():
+    xy = np.random.default_rng(0).uniform(0, 30, (5, 2))
+    assert np.allclose(rotate_points(xy, 4, 31, 17), xy)
+    assert np.allclose(rotate_points(rotate_points(xy, 1, 31, 17), 3, 17, 31), xy)
