@@ -140,7 +140,8 @@ def train(cfg: TrackerConfig, dataset: Dataset, run_dir: str | Path, stop_after:
         else:
             epoch, position = epoch + 1, 0
     bar.close()
-    summary = {"step": step, "epoch": epoch, "run_dir": str(run_dir), "world_size": ctx.world_size}
+    summary = {"step": step, "epoch": epoch, "run_dir": str(run_dir), "world_size": ctx.world_size,
+               "rank": ctx.rank}
     distributed.teardown()
     return summary
 

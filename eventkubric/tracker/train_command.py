@@ -30,5 +30,6 @@ def run(args: argparse.Namespace) -> int:
     twins = cfg.data.twins and cfg.loss.alignment_weight > 0
     dataset = open_dataset(args.data, cfg.train.split, cfg, twins=twins)
     summary = train(cfg, dataset, args.out, progress=not args.no_progress)
-    print(json.dumps(summary))
+    if summary["rank"] == 0:
+        print(json.dumps(summary))
     return 0

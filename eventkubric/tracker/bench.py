@@ -1,0 +1,86 @@
+"""`eventkubric bench tracker`: training steps/s and inference frames/s of the tiny and paper-size model.
+
+Inputs are random tensors of the loader's shapes (speed does not depend on their content): tiny model at
+the smoke size (64x64, 64 tracks), paper model at 512x512 with 256 tracks, both with 24 steps per item.
+`quick` measures the tiny model only.
+"""
+
+from __future__ import annotations
+
+import time
+
+import torch
+
+from eventkubric.tracker.config import TrackerConfig, load_tracker_config
+from eventkubric.tracker.model import ETAPTracker, count_parameters
+from eventkubric.tracker.objective import TrainingObjective
+from eventkubric.tracker.train import build_optimiser
+
+CASES = {"tiny": ("train_tiny", 64, 64), "paper": ("train_etap", 512, 256)}
+STEPS = 24
+
+
+def _batch(cfg: TrackerConfig, size: int, tracks: int, device: torch.device) -> dict:
+    g = torch.Generator().manual_seed(0)
+    t, c = STEPS, cfg.model.in_channels
+    positions = torch.rand(1, t, tracks, 2, generator=g) * (size - 1)
+    item = {"representations": torch.randn(1, t, c, size, size, generator=g), "tracks": positions,
+            "visibility": (torch.rand(1, t, tracks, generator=g) > 0.2).float(),
+            "queries": torch.cat([torch.zeros(1, tracks, 1), positions[:, 0]], dim=-1)}
+    item["twin"] = {k: v.clone() for k, v in item.items()}
+    return {k: (v.to(device) if torch.is_tensor(v) else {kk: vv.to(device) for kk, vv in v.items()})
+            for k, v in item.items()}
+
+
+def _sync(device: torch.device) -> None:
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def measure(name: str, repeats: int, device: torch.device) -> dict:
+    config_name, size, tracks = CASES[name]
+    cfg = load_tracker_config(config_name)
+    torch.manual_seed(0)
+    objective = TrainingObjective(ETAPTracker(cfg.model), cfg.loss).to(device)
+    optimiser, schedule = build_optimiser(objective, cfg)
+    batch = _batch(cfg, size, tracks, device)
+
+    def train_step() -> None:
+        losses = objective(batch, align=True)
+        optimiser.zero_grad(set_to_none=True)
+        losses["total"].backward()
+        torch.nn.utils.clip_grad_norm_(objective.parameters(), cfg.train.grad_clip)
+        optimiser.step()
+        schedule.step()
+
+    objective.train()
+    train_step()  # warm-up (allocations, kernel selection)
+    _sync(device)
+    start = time.perf_counter()
+    for _ in range(repeats):
+        train_step()
+    _sync(device)
+    train_s = (time.perf_counter() - start) / repeats
+    tracker = objective.tracker.eval()
+    with torch.no_grad():
+        tracker(batch["representations"], batch["queries"])
+        _sync(device)
+        start = time.perf_counter()
+        for _ in range(repeats):
+            tracker(batch["representations"], batch["queries"])
+        _sync(device)
+        infer_s = (time.perf_counter() - start) / repeats
+    return {"parameters": count_parameters(objective.tracker), "resolution": size, "tracks": tracks,
+            "steps_per_item": STEPS, "train_steps_per_s": 1.0 / train_s, "train_seconds_per_step": train_s,
+            "inference_frames_per_s": STEPS / infer_s, "inference_seconds_per_item": infer_s,
+            "train_iterations": cfg.model.train_iterations, "eval_iterations": cfg.model.eval_iterations}
+
+
+def run_benchmark(quick: bool) -> dict:
+    device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    result: dict = {"device": str(device) if device.type == "cpu" else torch.cuda.get_device_name(device),
+                    "torch_threads": torch.get_num_threads(), "quick": quick}
+    result["tiny"] = measure("tiny", 3 if quick else 10, device)
+    if not quick:
+        result["paper"] = measure("paper", 2, device)
+    return result
