@@ -27,9 +27,9 @@ def _batch(cfg: TrackerConfig, size: int, tracks: int, device: torch.device) -> 
     item = {"representations": torch.randn(1, t, c, size, size, generator=g), "tracks": positions,
             "visibility": (torch.rand(1, t, tracks, generator=g) > 0.2).float(),
             "queries": torch.cat([torch.zeros(1, tracks, 1), positions[:, 0]], dim=-1)}
-    item["twin"] = {k: v.clone() for k, v in item.items()}
-    return {k: (v.to(device) if torch.is_tensor(v) else {kk: vv.to(device) for kk, vv in v.items()})
-            for k, v in item.items()}
+    item.update({f"twin_{k}": v.flip(1) for k, v in item.items() if k != "queries"})
+    item["twin_time_index"] = torch.arange(t - 1, -1, -1)[None]
+    return {k: v.to(device) for k, v in item.items()}
 
 
 def _sync(device: torch.device) -> None:

@@ -110,7 +110,7 @@ class TrainConfig:
 class DataConfig:
     """Keyword arguments handed to `eventkubric.data.EventKubricDataset` (empty: the loader's defaults)."""
 
-    twins: bool = True  # ask the loader for time-inverted rotated twins (needed by L_fa)
+    twins: bool = True  # ask the loader for time-inverted rotated twins (with_twin; needed by L_fa)
     options: dict = field(default_factory=dict)
 
     def check(self, key: str) -> None:

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from torch.utils.data import Dataset
 
-from eventkubric.errors import DatasetError
+from eventkubric.errors import ConfigError, DatasetError
 from eventkubric.tracker.config import TrackerConfig
 from eventkubric.tracker.synthetic import MovingBlobsDataset
 
@@ -36,6 +36,9 @@ def open_dataset(spec: str, split: str, cfg: TrackerConfig, twins: bool) -> Data
         raise DatasetError("eventkubric.data.EventKubricDataset is not available in this installation; "
                            "install the loader or use --data synthetic:N") from None
     options = dict(cfg.data.options)
-    if twins:
-        options["twins"] = True
-    return EventKubricDataset(root, split, **options)
+    options.setdefault("seed", cfg.train.seed)
+    try:
+        return EventKubricDataset(root, split, with_twin=twins, **options)
+    except TypeError as exc:
+        raise ConfigError(f"config table [data.options]: {exc}; use the keyword arguments of "
+                          "eventkubric.data.EventKubricDataset") from None

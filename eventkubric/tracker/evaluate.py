@@ -2,7 +2,8 @@
 
 Loader items hold tracks as [T, N, 2] (x, y), visibility [T, N] and queries [N, 3] as (t, x, y); they are
 turned into the TAP-Vid arrays of `tap_metrics` and rescaled to 256x256, where the thresholds 1..16 px
-are defined (the same as scaling the thresholds to the input resolution).
+are defined (the same as scaling the thresholds to the input resolution). Padded tracks (the loader's
+`track_mask`) are left out, so each video is scored on its real tracks only.
 """
 
 from __future__ import annotations
@@ -19,8 +20,13 @@ SUMMARY_KEYS = ("average_jaccard", "average_pts_within_thresh", "occlusion_accur
 
 
 def tapvid_arrays(batch: dict, pred_tracks: torch.Tensor, pred_visible: torch.Tensor):
-    """Loader-layout tensors -> the five TAP-Vid arrays at 256x256 scale."""
+    """Loader-layout tensors of one video (batch of 1) -> the five TAP-Vid arrays at 256x256 scale."""
     height, width = batch["representations"].shape[-2:]
+    if "track_mask" in batch:
+        keep = batch["track_mask"][0] > 0.5
+        batch = {"queries": batch["queries"][:, keep], "tracks": batch["tracks"][:, :, keep],
+                 "visibility": batch["visibility"][:, :, keep]}
+        pred_tracks, pred_visible = pred_tracks[:, :, keep], pred_visible[:, :, keep]
     queries = batch["queries"].cpu().numpy()
     query_points = np.stack([queries[..., 0], queries[..., 2], queries[..., 1]], axis=-1)
     query_points[..., 1:] = to_tapvid_scale(query_points[..., 1:][..., ::-1], width, height)[..., ::-1]
@@ -48,14 +54,17 @@ def evaluate(model: ETAPTracker, dataset: Dataset, query_mode: str = "first", ba
     videos = 0
     for batch in loader:
         batch = to_device(batch, device)
-        out = model(batch["representations"], batch["queries"])
+        out = model(batch["representations"], batch["queries"], track_mask=batch.get("track_mask"))
         predictions = {"model": (out.tracks, torch.sigmoid(out.visibility_logits) > 0.5),
                        "zero_motion": zero_motion(batch)}
-        for name, (tracks, visible) in predictions.items():
-            scores = tap_metrics(*tapvid_arrays(batch, tracks, visible), query_mode=query_mode)
-            for key, value in scores.items():
-                per_video[name].setdefault(key, []).append(value)
-        videos += batch["tracks"].shape[0]
+        for b in range(batch["tracks"].shape[0]):
+            video = {k: v[b:b + 1] for k, v in batch.items() if torch.is_tensor(v) and v.dim() > 0}
+            for name, (tracks, visible) in predictions.items():
+                scores = tap_metrics(*tapvid_arrays(video, tracks[b:b + 1], visible[b:b + 1]),
+                                     query_mode=query_mode)
+                for key, value in scores.items():
+                    per_video[name].setdefault(key, []).append(value)
+            videos += 1
     result: dict = {"num_videos": videos, "query_mode": query_mode}
     for name, scores in per_video.items():
         result[name] = {key: float(np.nanmean(np.concatenate(values))) for key, values in scores.items()}

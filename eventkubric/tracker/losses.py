@@ -18,22 +18,28 @@ def _masked_mean(values: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     return (values * mask).sum() / mask.sum().clamp(min=1.0)
 
 
-def _window_masks(output: TrackerOutput, queries: torch.Tensor, num_steps: int):
-    """Per window: (absolute step slice, [B, S', N] mask of defined entries), S' = steps inside the clip."""
+def _window_masks(output: TrackerOutput, queries: torch.Tensor, num_steps: int,
+                  track_mask: torch.Tensor | None):
+    """Per window: (absolute step slice, [B, S', N] mask of defined entries), S' = steps inside the clip.
+
+    `track_mask` [B, N] (the loader's padding mask) removes padded tracks everywhere.
+    """
     q_t = queries[..., 0].round().long()
+    real = torch.ones_like(q_t, dtype=torch.bool) if track_mask is None else track_mask > 0.5
     for window in output.windows:
         stop = min(window.start + window.visibility_logits.shape[1], num_steps)
         steps = torch.arange(window.start, stop, device=queries.device)
-        defined = (steps[None, :, None] >= q_t[:, None, :]) & window.active[:, None, :]
+        defined = (steps[None, :, None] >= q_t[:, None, :]) & (window.active & real)[:, None, :]
         yield window, slice(window.start, stop), defined
 
 
 def track_loss(output: TrackerOutput, gt_tracks: torch.Tensor, gt_visibility: torch.Tensor,
-               queries: torch.Tensor, gamma: float = 0.8) -> torch.Tensor:
+               queries: torch.Tensor, gamma: float = 0.8, track_mask: torch.Tensor | None = None
+               ) -> torch.Tensor:
     """L_tp = sum_m gamma^(M-m) * mean L1 (over x, y) at visible defined entries, averaged over windows."""
     total = gt_tracks.new_zeros(())
     windows = 0
-    for window, steps, defined in _window_masks(output, queries, gt_tracks.shape[1]):
+    for window, steps, defined in _window_masks(output, queries, gt_tracks.shape[1], track_mask):
         mask = defined & (gt_visibility[:, steps] > 0.5)
         count = len(window.tracks)
         length = steps.stop - steps.start
@@ -44,11 +50,12 @@ def track_loss(output: TrackerOutput, gt_tracks: torch.Tensor, gt_visibility: to
     return total / max(windows, 1)
 
 
-def visibility_loss(output: TrackerOutput, gt_visibility: torch.Tensor, queries: torch.Tensor) -> torch.Tensor:
+def visibility_loss(output: TrackerOutput, gt_visibility: torch.Tensor, queries: torch.Tensor,
+                    track_mask: torch.Tensor | None = None) -> torch.Tensor:
     """L_vis = binary cross-entropy on the final visibility logits at defined entries."""
     total = gt_visibility.new_zeros(())
     windows = 0
-    for window, steps, defined in _window_masks(output, queries, gt_visibility.shape[1]):
+    for window, steps, defined in _window_masks(output, queries, gt_visibility.shape[1], track_mask):
         length = steps.stop - steps.start
         bce = F.binary_cross_entropy_with_logits(window.visibility_logits[:, :length],
                                                  gt_visibility[:, steps].to(window.visibility_logits.dtype),
@@ -58,17 +65,17 @@ def visibility_loss(output: TrackerOutput, gt_visibility: torch.Tensor, queries:
     return total / max(windows, 1)
 
 
-def mirror_steps(values: torch.Tensor, step_index: torch.Tensor | None = None, dim: int = 1) -> torch.Tensor:
-    """Reorder a twin's time axis so that position t holds the twin's step mirrored to t.
+def mirror_steps(values: torch.Tensor, time_index: torch.Tensor | None = None, dim: int = 1) -> torch.Tensor:
+    """Put a sample's steps into its twin's step order: out[:, j] = values[:, time_index[:, j]].
 
-    `step_index` [B, T] gives, for each step t of the sample, the twin step it corresponds to (the
-    loader's mapping); by default the twin is the plain time inversion, t -> T - 1 - t.
+    `time_index` [B, T] is the loader's `twin_time_index` (the item step of each twin step); by default
+    the twin is the plain time inversion, j -> T - 1 - j.
     """
-    if step_index is None:
+    if time_index is None:
         return values.flip(dim)
     shape = [1] * values.dim()
-    shape[0], shape[dim] = step_index.shape
-    index = step_index.reshape(shape).expand(*values.shape[:dim], step_index.shape[1], *values.shape[dim + 1:])
+    shape[0], shape[dim] = time_index.shape
+    index = time_index.reshape(shape).expand(*values.shape[:dim], time_index.shape[1], *values.shape[dim + 1:])
     return values.gather(dim, index.long())
 
 
@@ -81,12 +88,9 @@ def feature_alignment_loss(descriptors: torch.Tensor, twin_descriptors: torch.Te
 
 
 def twin_descriptors(fmaps: torch.Tensor, tracks: torch.Tensor, twin_fmaps: torch.Tensor,
-                     twin_tracks: torch.Tensor, step_index: torch.Tensor | None = None,
-                     point_index: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
-    """Descriptors at the ground-truth tracks of a sample and of its twin, aligned step by step and point
-    by point (`point_index` [B, N]: the twin track matching each sample track; identity by default)."""
-    d = sample_features(fmaps, tracks)
-    d_twin = mirror_steps(sample_features(twin_fmaps, twin_tracks), step_index)
-    if point_index is not None:
-        d_twin = d_twin.gather(2, point_index[:, None, :, None].long().expand_as(d_twin))
-    return d, d_twin
+                     twin_tracks: torch.Tensor, time_index: torch.Tensor | None = None
+                     ) -> tuple[torch.Tensor, torch.Tensor]:
+    """Descriptors at the ground-truth tracks of a sample and of its twin (track k of the twin is track k
+    of the sample), both in the twin's step order so entry j of one pairs with entry j of the other."""
+    d = mirror_steps(sample_features(fmaps, tracks), time_index)
+    return d, sample_features(twin_fmaps, twin_tracks)

@@ -84,7 +84,8 @@ class ETAPTracker(nn.Module):
             raise InputError(f"queries must be [B, N, 3] as (t, x, y), got {list(queries.shape)}")
 
     def forward(self, representations: torch.Tensor, queries: torch.Tensor, iterations: int | None = None,
-                fmaps: torch.Tensor | None = None) -> TrackerOutput:
+                fmaps: torch.Tensor | None = None, track_mask: torch.Tensor | None = None) -> TrackerOutput:
+        """`track_mask` [B, N] (the loader's padding mask): padded tracks take no part in point attention."""
         self._check_inputs(representations, queries)
         cfg = self.cfg
         iterations = iterations or (cfg.train_iterations if self.training else cfg.eval_iterations)
@@ -93,6 +94,7 @@ class ETAPTracker(nn.Module):
         n = queries.shape[1]
         q_t = queries[..., 0].round().long().clamp(0, t - 1)
         q_xy = queries[..., 1:]
+        real = torch.ones_like(q_t, dtype=torch.bool) if track_mask is None else track_mask > 0.5
         at_query = sample_features(fmaps, q_xy[:, None].expand(b, t, n, 2))  # [B, T, N, D]
         query_desc = at_query.gather(1, q_t[:, None, :, None].expand(b, 1, n, at_query.shape[-1]))[:, 0]
 
@@ -101,7 +103,7 @@ class ETAPTracker(nn.Module):
         windows: list[WindowOutput] = []
         for start in window_starts(t, cfg.window, cfg.stride):
             previous = windows[-1] if windows else None
-            window = self._track_window(fmaps, start, q_t, q_xy, query_desc, previous, iterations)
+            window = self._track_window(fmaps, start, q_t, q_xy, query_desc, previous, iterations, real)
             windows.append(window)
             stop = min(start + cfg.window, t)
             keep = window.active[:, None, :]
@@ -139,8 +141,8 @@ class ETAPTracker(nn.Module):
         return coords, vis, desc
 
     def _track_window(self, fmaps: torch.Tensor, start: int, q_t: torch.Tensor, q_xy: torch.Tensor,
-                      query_desc: torch.Tensor, previous: WindowOutput | None, iterations: int
-                      ) -> WindowOutput:
+                      query_desc: torch.Tensor, previous: WindowOutput | None, iterations: int,
+                      real: torch.Tensor) -> WindowOutput:
         cfg = self.cfg
         b, t = fmaps.shape[:2]
         s = cfg.window
@@ -148,7 +150,7 @@ class ETAPTracker(nn.Module):
         win = fmaps[:, frames]
         pyramid = [level.reshape(b, s, *level.shape[1:])
                    for level in feature_pyramid(win.flatten(0, 1), cfg.pyramid_levels)]
-        active = q_t < start + s
+        active = (q_t < start + s) & real
         coords, vis, desc = self._initial_state(start, q_t, q_xy, query_desc, previous)
         time_code = sincos_1d(torch.arange(s, device=fmaps.device), cfg.hidden_dim)[None, :, None]
         estimates = []

@@ -14,8 +14,9 @@ from eventkubric.tracker.model import ETAPTracker
 class TrainingObjective(nn.Module):
     """forward(batch, align) -> {'total', 'track', 'visibility', 'alignment'} scalar tensors.
 
-    L = w_tp L_tp + w_vis L_vis + w_fa L_fa. L_fa needs the batch's `twin` entry (the loader's
+    L = w_tp L_tp + w_vis L_vis + w_fa L_fa. L_fa needs the batch's `twin_*` entries (the loader's
     time-inverted rotated twin); `align` False (before `fa_start_step`) or no twin leaves it at 0.
+    The loader's `track_mask` (padded tracks) is honoured everywhere.
     """
 
     def __init__(self, tracker: ETAPTracker, cfg: LossConfig) -> None:
@@ -25,16 +26,17 @@ class TrainingObjective(nn.Module):
 
     def forward(self, batch: dict, align: bool) -> dict[str, torch.Tensor]:
         queries, tracks, visibility = batch["queries"], batch["tracks"], batch["visibility"]
-        out = self.tracker(batch["representations"], queries)
-        losses = {"track": track_loss(out, tracks, visibility, queries, self.cfg.iteration_gamma),
-                  "visibility": visibility_loss(out, visibility, queries)}
-        twin = batch.get("twin")
-        if align and twin is not None and self.cfg.alignment_weight > 0:
-            twin_fmaps = self.tracker.encode(twin["representations"])
-            step_index = twin.get("step_index")
-            d, d_twin = twin_descriptors(out.fmaps, tracks, twin_fmaps, twin["tracks"], step_index,
-                                         twin.get("point_index"))
-            mask = (visibility > 0.5) & (mirror_steps(twin["visibility"], step_index) > 0.5)
+        track_mask = batch.get("track_mask")
+        out = self.tracker(batch["representations"], queries, track_mask=track_mask)
+        losses = {"track": track_loss(out, tracks, visibility, queries, self.cfg.iteration_gamma, track_mask),
+                  "visibility": visibility_loss(out, visibility, queries, track_mask)}
+        if align and "twin_representations" in batch and self.cfg.alignment_weight > 0:
+            twin_fmaps = self.tracker.encode(batch["twin_representations"])
+            time_index = batch.get("twin_time_index")
+            d, d_twin = twin_descriptors(out.fmaps, tracks, twin_fmaps, batch["twin_tracks"], time_index)
+            mask = (mirror_steps(visibility, time_index) > 0.5) & (batch["twin_visibility"] > 0.5)
+            if track_mask is not None:
+                mask &= track_mask[:, None, :] > 0.5
             losses["alignment"] = feature_alignment_loss(d, d_twin, mask)
         else:
             losses["alignment"] = tracks.new_zeros(())

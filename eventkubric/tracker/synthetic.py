@@ -126,10 +126,11 @@ def render_stack(scene: BlobScene, num_steps: int, channels: int, k: int = 0, in
 
 
 class MovingBlobsDataset(Dataset):
-    """Loader-contract items: `representations` [T, C, H, W], `tracks` [T, N, 2], `visibility` [T, N],
-    `queries` [N, 3] as (t, x, y); with `twins=True` also `twin`: the same keys for the time-inverted
-    sample rotated by a random multiple of 90 degrees (`twin_rotation` fixes it), plus `step_index` [T]
-    (the twin step of step t) and `rotation` (quarter turns)."""
+    """Items as `eventkubric.data.EventKubricDataset` gives them: `representations` [T, C, H, W], `tracks`
+    [T, N, 2], `visibility` [T, N], `queries` [N, 3] as (t, x, y), `track_mask` [N]; with `twins=True` also
+    the same keys prefixed `twin_` for the time-inverted sample rotated by a random multiple of 90 degrees
+    (`twin_rotation` fixes it), `twin_time_index` [T] (the item step of each twin step) and `twin_rotation`
+    (counter-clockwise quarter turns). Track k of the twin is track k of the item."""
 
     def __init__(self, num_samples: int = 1, num_steps: int = 12, height: int = 32, width: int = 32,
                  num_tracks: int = 16, channels: int = 10, num_blobs: int = 3, seed: int = 0,
@@ -169,10 +170,11 @@ class MovingBlobsDataset(Dataset):
             last = self.num_steps - 1
             twin_tracks = rotate_points(tracks[::-1], k, self.width, self.height)
             twin_q = np.concatenate([last - q_t[:, None], twin_tracks[last - q_t, n]], axis=1)
-            item["twin"] = _item(render_stack(scene, self.num_steps, self.channels, k, inverted=True),
-                                 twin_tracks, visible[::-1], twin_q)
-            item["twin"]["step_index"] = torch.arange(last, -1, -1)
-            item["twin"]["rotation"] = torch.tensor(k)
+            twin = _item(render_stack(scene, self.num_steps, self.channels, k, inverted=True),
+                         twin_tracks, visible[::-1], twin_q)
+            item.update({f"twin_{key}": value for key, value in twin.items()})
+            item["twin_time_index"] = torch.arange(last, -1, -1)
+            item["twin_rotation"] = torch.tensor(k)
         return item
 
 
@@ -180,4 +182,5 @@ def _item(representations, tracks, visible, queries) -> dict:
     return {"representations": torch.from_numpy(np.ascontiguousarray(representations, dtype=np.float32)),
             "tracks": torch.from_numpy(np.ascontiguousarray(tracks, dtype=np.float32)),
             "visibility": torch.from_numpy(np.ascontiguousarray(visible, dtype=np.float32)),
-            "queries": torch.from_numpy(np.ascontiguousarray(queries, dtype=np.float32))}
+            "queries": torch.from_numpy(np.ascontiguousarray(queries, dtype=np.float32)),
+            "track_mask": torch.ones(tracks.shape[1], dtype=torch.float32)}

@@ -80,6 +80,10 @@ def train(cfg: TrackerConfig, dataset: Dataset, run_dir: str | Path, stop_after:
     if per_rank < cfg.train.batch_size:
         raise InputError(f"the dataset has {len(dataset)} items, fewer than batch_size "
                          f"{cfg.train.batch_size} x {ctx.world_size} process(es); lower train.batch_size")
+    channels = getattr(dataset, "channels", cfg.model.in_channels)
+    if channels != cfg.model.in_channels:
+        raise ConfigError(f"config key 'model.in_channels': the data has {channels} channels per "
+                          f"representation, the model expects {cfg.model.in_channels}; make them equal")
     torch.manual_seed(cfg.train.seed)
     tracker = ETAPTracker(cfg.model)
     objective = TrainingObjective(tracker, cfg.loss).to(ctx.device)
@@ -113,6 +117,8 @@ def train(cfg: TrackerConfig, dataset: Dataset, run_dir: str | Path, stop_after:
     started = time.perf_counter()
     while step < target:
         sampler.set_position(epoch, position * cfg.train.batch_size)
+        if hasattr(dataset, "set_epoch"):  # the loader draws tracks and augmentations per epoch
+            dataset.set_epoch(epoch)
         loader = DataLoader(dataset, batch_size=cfg.train.batch_size, sampler=sampler, drop_last=True,
                             num_workers=cfg.train.num_workers, persistent_workers=False,
                             generator=torch.Generator().manual_seed(cfg.train.seed * 7919 + epoch))

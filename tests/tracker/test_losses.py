@@ -68,15 +68,24 @@ def test_twin_mapping_pairs_each_step_with_its_mirror(k):
     twin_tracks = torch.from_numpy(rotate_points(tracks.flip(1).numpy(), k, size, size)).float()
     d, d_twin = twin_descriptors(fmaps, tracks, twin_fmaps, twin_tracks)
     assert feature_alignment_loss(d, d_twin).item() < 1e-6
-    step_index = torch.arange(t - 1, -1, -1)[None]
-    d, d_twin = twin_descriptors(fmaps, tracks, twin_fmaps, twin_tracks, step_index)
+    time_index = torch.arange(t - 1, -1, -1)[None]  # the loader's twin_time_index
+    d, d_twin = twin_descriptors(fmaps, tracks, twin_fmaps, twin_tracks, time_index)
     assert feature_alignment_loss(d, d_twin).item() < 1e-6
     wrong = twin_descriptors(fmaps, tracks, twin_fmaps, twin_tracks, torch.arange(t)[None])
     assert feature_alignment_loss(*wrong).item() > 0.1
-    perm = torch.randperm(n, generator=g)  # the twin lists its tracks in another order
-    d, d_twin = twin_descriptors(fmaps, tracks, twin_fmaps, twin_tracks[:, :, perm], step_index,
-                                 point_index=torch.argsort(perm)[None])
+
+
+def test_twin_mapping_follows_a_non_trivial_time_index():
+    """A twin whose steps are a shuffled order of the sample's steps is paired through time_index."""
+    g = torch.Generator().manual_seed(5)
+    t, n = 5, 4
+    fmaps = torch.randn(1, t, 8, 8, 8, generator=g)
+    tracks = torch.rand(1, t, n, 2, generator=g) * 31
+    order = torch.tensor([[2, 0, 4, 1, 3]])  # twin step j shows sample step order[j]
+    d, d_twin = twin_descriptors(fmaps, tracks, fmaps[:, order[0]], tracks[:, order[0]], order)
     assert feature_alignment_loss(d, d_twin).item() < 1e-6
+    assert feature_alignment_loss(*twin_descriptors(fmaps, tracks, fmaps[:, order[0]],
+                                                    tracks[:, order[0]])).item() > 0.1
 
 
 def test_mirror_steps_follows_an_explicit_index():
@@ -84,3 +93,19 @@ def test_mirror_steps_follows_an_explicit_index():
     index = torch.tensor([[3, 2, 1, 0], [1, 0, 3, 2]])
     assert mirror_steps(x, index)[..., 0].tolist() == [[3, 2, 1, 0], [5, 4, 7, 6]]
     assert torch.equal(mirror_steps(x), x.flip(1))
+
+
+def test_padded_tracks_are_left_out_of_the_losses():
+    t, n = 2, 2
+    gt = torch.zeros(1, t, n, 2)
+    est = torch.zeros(1, t, n, 2)
+    est[0, :, 1] = 100.0  # padded track: far off and "occluded" but masked away
+    vis = torch.ones(1, t, n)
+    vis[0, :, 1] = 0
+    logits = torch.full((1, t, n), 20.0)
+    out = _output([est], logits, torch.ones(1, n, dtype=torch.bool))
+    mask = torch.tensor([[1.0, 0.0]])
+    queries = torch.zeros(1, n, 3)
+    assert track_loss(out, gt, vis, queries, track_mask=mask).item() == 0.0
+    assert visibility_loss(out, vis, queries, track_mask=mask).item() < 1e-6
+    assert visibility_loss(out, vis, queries).item() > 1.0

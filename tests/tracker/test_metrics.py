@@ -99,3 +99,16 @@ def test_evaluation_scales_pixels_to_256_before_thresholding():
     assert np.allclose(arrays[0][0, :, 1:], tracks[0, 0].numpy()[:, ::-1] / 2)  # (t, y, x) at 256
     m = tap_metrics(*arrays)
     assert m["pts_within_2"][0] == 0.0 and m["pts_within_4"][0] == 1.0
+
+
+def test_padded_tracks_are_not_scored():
+    t = 4
+    tracks = torch.rand(1, t, 3, 2) * 60
+    batch = {"representations": torch.zeros(1, t, 1, 64, 64), "tracks": tracks,
+             "visibility": torch.ones(1, t, 3), "queries": torch.cat([torch.zeros(1, 3, 1), tracks[:, 0]], -1),
+             "track_mask": torch.tensor([[1.0, 1.0, 0.0]])}
+    pred = tracks.clone()
+    pred[:, :, 2] += 40.0  # the padded track is far off: it must not count
+    arrays = tapvid_arrays(batch, pred, torch.ones(1, t, 3, dtype=torch.bool))
+    assert arrays[2].shape == (1, 2, t, 2)
+    assert tap_metrics(*arrays)["average_jaccard"][0] == 1.0

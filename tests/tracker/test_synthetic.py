@@ -12,7 +12,7 @@ def test_items_follow_the_loader_contract():
     item = MovingBlobsDataset(num_steps=9, num_tracks=12, height=24, width=40)[0]
     assert item["representations"].shape == (9, 10, 24, 40)
     assert item["tracks"].shape == (9, 12, 2) and item["visibility"].shape == (9, 12)
-    assert item["queries"].shape == (12, 3)
+    assert item["queries"].shape == (12, 3) and torch.equal(item["track_mask"], torch.ones(12))
     assert all(v.dtype == torch.float32 for v in item.values())
     q_t = item["queries"][:, 0].long()
     n = torch.arange(12)
@@ -36,8 +36,7 @@ def test_visible_track_points_keep_their_brightness():
 def test_twin_is_the_rotated_time_inversion(k):
     ds = MovingBlobsDataset(num_steps=7, num_tracks=10, height=32, width=24, twins=True, twin_rotation=k)
     item = ds[0]
-    twin = item["twin"]
-    rep, twin_rep = item["representations"], twin["representations"]
+    rep, twin_rep = item["representations"], item["twin_representations"]
     last = 6
     # channel 0 holds the change over one step: running time backwards negates the next step's change
     for t in range(last):
@@ -46,10 +45,11 @@ def test_twin_is_the_rotated_time_inversion(k):
     # rotated tracks land where the rotated images have the same content
     rotated = torch.rot90(rep, k, dims=(-2, -1))
     here = sample_features(rep[None], item["tracks"][None], cell=1)
-    there = sample_features(rotated[None], twin["tracks"].flip(0)[None], cell=1)
+    there = sample_features(rotated[None], item["twin_tracks"].flip(0)[None], cell=1)
     assert torch.allclose(here, there, atol=1e-4)
-    assert torch.equal(twin["visibility"], item["visibility"].flip(0))
-    assert twin["step_index"].tolist() == list(range(last, -1, -1))
+    assert torch.equal(item["twin_visibility"], item["visibility"].flip(0))
+    assert item["twin_time_index"].tolist() == list(range(last, -1, -1))
+    assert int(item["twin_rotation"]) == k
 
 
 def test_rotate_points_four_quarter_turns_is_identity():
