@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from eventkubric.config import PRESET_DIR, _nest, merge_into, parse_override
+from eventkubric.config import PRESET_DIR, merge_into, parse_override
 from eventkubric.errors import ConfigError
 
 
@@ -176,7 +176,10 @@ def load_tracker_config(name_or_path: str | Path = "train_etap", overrides: list
     _merge(cfg, data)
     for text in overrides:
         parts, value = parse_override(text)
-        _merge(cfg, _nest(parts, value))
+        nested: dict[str, Any] = {parts[-1]: value}
+        for part in reversed(parts[:-1]):
+            nested = {part: nested}
+        _merge(cfg, nested)
     cfg.check()
     return cfg
 
