@@ -1,8 +1,9 @@
 """`eventkubric bench tracker`: training steps/s and inference frames/s of the tiny and paper-size model.
 
-Inputs are random tensors of the loader's shapes (speed does not depend on their content): tiny model at
-the smoke size (64x64, 64 tracks), paper model at 512x512 with 256 tracks, both with 24 steps per item.
-`quick` measures the tiny model only.
+Inputs are random tensors of the loader's shapes (speed does not depend on their content): the tiny model
+at the smoke size (64x64, 64 tracks, 24 steps per item), the paper model at 512x512 with 256 tracks on
+one 8-step window (a 24-step item costs about 5 windows; on a CPU one such step takes minutes, so it is
+timed once, without warm-up). `quick` measures the tiny model only.
 """
 
 from __future__ import annotations
@@ -16,13 +17,13 @@ from eventkubric.tracker.model import ETAPTracker, count_parameters
 from eventkubric.tracker.objective import TrainingObjective
 from eventkubric.tracker.train import build_optimiser
 
-CASES = {"tiny": ("train_tiny", 64, 64), "paper": ("train_etap", 512, 256)}
-STEPS = 24
+# name: (config, resolution, tracks, steps per item, warm-up runs)
+CASES = {"tiny": ("train_tiny", 64, 64, 24, 1), "paper": ("train_etap", 512, 256, 8, 0)}
 
 
-def _batch(cfg: TrackerConfig, size: int, tracks: int, device: torch.device) -> dict:
+def _batch(cfg: TrackerConfig, size: int, tracks: int, t: int, device: torch.device) -> dict:
     g = torch.Generator().manual_seed(0)
-    t, c = STEPS, cfg.model.in_channels
+    c = cfg.model.in_channels
     positions = torch.rand(1, t, tracks, 2, generator=g) * (size - 1)
     item = {"representations": torch.randn(1, t, c, size, size, generator=g), "tracks": positions,
             "visibility": (torch.rand(1, t, tracks, generator=g) > 0.2).float(),
@@ -38,12 +39,12 @@ def _sync(device: torch.device) -> None:
 
 
 def measure(name: str, repeats: int, device: torch.device) -> dict:
-    config_name, size, tracks = CASES[name]
+    config_name, size, tracks, steps, warmup = CASES[name]
     cfg = load_tracker_config(config_name)
     torch.manual_seed(0)
     objective = TrainingObjective(ETAPTracker(cfg.model), cfg.loss).to(device)
     optimiser, schedule = build_optimiser(objective, cfg)
-    batch = _batch(cfg, size, tracks, device)
+    batch = _batch(cfg, size, tracks, steps, device)
 
     def train_step() -> None:
         losses = objective(batch, align=True)
@@ -54,7 +55,8 @@ def measure(name: str, repeats: int, device: torch.device) -> dict:
         schedule.step()
 
     objective.train()
-    train_step()  # warm-up (allocations, kernel selection)
+    for _ in range(warmup):  # allocations, kernel selection
+        train_step()
     _sync(device)
     start = time.perf_counter()
     for _ in range(repeats):
@@ -63,7 +65,8 @@ def measure(name: str, repeats: int, device: torch.device) -> dict:
     train_s = (time.perf_counter() - start) / repeats
     tracker = objective.tracker.eval()
     with torch.no_grad():
-        tracker(batch["representations"], batch["queries"])
+        for _ in range(warmup):
+            tracker(batch["representations"], batch["queries"])
         _sync(device)
         start = time.perf_counter()
         for _ in range(repeats):
@@ -71,8 +74,8 @@ def measure(name: str, repeats: int, device: torch.device) -> dict:
         _sync(device)
         infer_s = (time.perf_counter() - start) / repeats
     return {"parameters": count_parameters(objective.tracker), "resolution": size, "tracks": tracks,
-            "steps_per_item": STEPS, "train_steps_per_s": 1.0 / train_s, "train_seconds_per_step": train_s,
-            "inference_frames_per_s": STEPS / infer_s, "inference_seconds_per_item": infer_s,
+            "steps_per_item": steps, "train_steps_per_s": 1.0 / train_s, "train_seconds_per_step": train_s,
+            "inference_frames_per_s": steps / infer_s, "inference_seconds_per_item": infer_s,
             "train_iterations": cfg.model.train_iterations, "eval_iterations": cfg.model.eval_iterations}
 
 
@@ -82,5 +85,5 @@ def run_benchmark(quick: bool) -> dict:
                     "torch_threads": torch.get_num_threads(), "quick": quick}
     result["tiny"] = measure("tiny", 3 if quick else 10, device)
     if not quick:
-        result["paper"] = measure("paper", 2, device)
+        result["paper"] = measure("paper", 1 if device.type == "cpu" else 5, device)
     return result
