@@ -84,6 +84,14 @@ def run_benchmark(quick: bool) -> dict:
     result: dict = {"device": str(device) if device.type == "cpu" else torch.cuda.get_device_name(device),
                     "torch_threads": torch.get_num_threads(), "quick": quick}
     result["tiny"] = measure("tiny", 3 if quick else 10, device)
+    if device.type == "cpu" and torch.get_num_threads() > 1:
+        # small ops suffer from thread oversubscription on a shared machine: show the one-thread figure too
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)
+        try:
+            result["tiny_one_thread"] = measure("tiny", 3 if quick else 10, device)
+        finally:
+            torch.set_num_threads(threads)
     if not quick:
         result["paper"] = measure("paper", 1 if device.type == "cpu" else 5, device)
     return result
