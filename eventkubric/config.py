@@ -151,7 +151,9 @@ class PhysicsConfig:
 
     step_hz: float = 240.0
     gravity: float = -10.0
-    settle_frames: int = 100
+    settle_frames: int = 100  # at least this long (Kubric's fixed settle) ...
+    settle_max_frames: int = 400  # ... then on until every static object is slower than rest_speed
+    rest_speed: float = 0.02  # m/s
     floor_friction: float = 0.3
     floor_restitution: float = 0.5
     settle_friction: float = 1.0
@@ -165,6 +167,11 @@ class PhysicsConfig:
         _check_positive(f"{key}.max_speed", self.max_speed)
         if self.settle_frames < 0:
             _fail(f"{key}.settle_frames", "must be >= 0")
+        if self.settle_max_frames < self.settle_frames:
+            _fail(f"{key}.settle_max_frames", f"must be >= settle_frames ({self.settle_frames}), "
+                  f"got {self.settle_max_frames}")
+        if self.rest_speed < 0:
+            _fail(f"{key}.rest_speed", "must be >= 0 (0 settles for exactly settle_frames)")
 
 
 @dataclass
@@ -176,8 +183,14 @@ class UpsampleConfig:
     max_subframes: int = 64
     device: str = "auto"
     batch_size: int = 4
+    rife_scale: float = 1.0  # RIFE flow-pyramid scale: 1 as trained, 2 finer (small images), 0.5 coarser
+    rife_mode: str = "midpoint"  # midpoint: one network pass per interval | per_frame: one per frame
 
     def check(self, key: str) -> None:
+        if self.rife_mode not in ("midpoint", "per_frame"):
+            _fail(f"{key}.rife_mode", f"must be 'midpoint' or 'per_frame', got '{self.rife_mode}'")
+        if self.rife_scale not in (0.25, 0.5, 1.0, 2.0, 4.0):
+            _fail(f"{key}.rife_scale", f"must be one of 0.25, 0.5, 1, 2, 4, got {self.rife_scale}")
         if self.interpolator not in ("rife", "flow", "linear"):
             _fail(f"{key}.interpolator", f"must be 'rife', 'flow' or 'linear', got '{self.interpolator}'")
         _check_positive(f"{key}.max_motion_px", self.max_motion_px)
@@ -200,6 +213,8 @@ class EventsConfig:
     shot_noise_rate_hz: float = 0.0
     lowpass_cutoff_hz: float = 0.0  # 0: no photoreceptor low-pass
     device: str = "auto"
+    # Blosc/zstd level of events/*: level 1 writes ~4x faster than 5 for ~10% more bytes (measured)
+    compression_level: int = 1
 
     def check(self, key: str) -> None:
         for name in ("contrast_pos", "contrast_neg"):
@@ -213,6 +228,8 @@ class EventsConfig:
                 _fail(f"{key}.{name}", f"must be >= 0 (0 disables it), got {getattr(self, name)}")
         if self.device not in ("auto", "cpu", "gpu"):
             _fail(f"{key}.device", f"must be 'auto', 'cpu' or 'gpu', got '{self.device}'")
+        if not 0 <= self.compression_level <= 9:
+            _fail(f"{key}.compression_level", f"must be in 0..9, got {self.compression_level}")
 
 
 @dataclass
