@@ -34,6 +34,11 @@ def to_device(batch, device: torch.device):
     return batch.to(device, non_blocking=True) if isinstance(batch, torch.Tensor) else batch
 
 
+def _worker_threads(_: int) -> None:
+    """Loader workers decode events; one thread each keeps them from oversubscribing the cores."""
+    torch.set_num_threads(1)
+
+
 def build_optimiser(model: torch.nn.Module, cfg: TrackerConfig):
     optimiser = torch.optim.AdamW(model.parameters(), lr=cfg.train.lr, weight_decay=cfg.train.weight_decay)
     schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, max_lr=cfg.train.lr, total_steps=cfg.train.steps,
@@ -120,7 +125,7 @@ def train(cfg: TrackerConfig, dataset: Dataset, run_dir: str | Path, stop_after:
         if hasattr(dataset, "set_epoch"):  # the loader draws tracks and augmentations per epoch
             dataset.set_epoch(epoch)
         loader = DataLoader(dataset, batch_size=cfg.train.batch_size, sampler=sampler, drop_last=True,
-                            num_workers=cfg.train.num_workers, persistent_workers=False,
+                            num_workers=cfg.train.num_workers, worker_init_fn=_worker_threads,
                             generator=torch.Generator().manual_seed(cfg.train.seed * 7919 + epoch))
         for batch in loader:
             losses = model(to_device(batch, ctx.device), align=step >= cfg.loss.fa_start_step)

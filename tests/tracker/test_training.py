@@ -113,3 +113,24 @@ def test_torchrun_ddp_on_cpu_without_code_changes(tmp_path):
     summary = json.loads(proc.stdout.strip())  # rank 0 alone prints
     assert summary["world_size"] == 2 and summary["step"] == 3
     assert [r["step"] for r in read_log(tmp_path)] == [1, 2, 3]
+
+
+def test_evaluation_is_per_video_whatever_the_batch_size(tiny_config):
+    model = ETAPTracker(tiny_config.model)
+    data = MovingBlobsDataset(num_samples=3, num_steps=8, num_tracks=8, seed=4)
+    one, three = evaluate(model, data, batch_size=1), evaluate(model, data, batch_size=3)
+    assert one["num_videos"] == three["num_videos"] == 3
+    for name in ("model", "zero_motion"):
+        for key, value in one[name].items():
+            assert three[name][key] == pytest.approx(value, abs=1e-6), (name, key)
+
+
+def test_loader_workers_give_the_same_losses(tiny_config, tmp_path):
+    cfg = tiny_config
+    cfg.train.steps = 2
+    data = MovingBlobsDataset(num_samples=2, num_steps=8, num_tracks=8, twins=True, seed=2)
+    train(cfg, data, tmp_path / "inline", progress=False)
+    cfg.train.num_workers = 1
+    train(cfg, data, tmp_path / "worker", progress=False)
+    inline, worker = read_log(tmp_path / "inline"), read_log(tmp_path / "worker")
+    assert [r["total"] for r in inline] == pytest.approx([r["total"] for r in worker], rel=1e-6)
