@@ -12,6 +12,7 @@ from pathlib import Path
 
 import torch
 
+from eventkubric.errors import InputError
 from eventkubric.tracker.checkpoint import load_checkpoint
 from eventkubric.tracker.config import tracker_config_from_dict
 from eventkubric.tracker.datasets import open_dataset
@@ -30,6 +31,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.batch_size < 1:
+        raise InputError(f"--batch-size must be >= 1, got {args.batch_size}")
     state = load_checkpoint(args.checkpoint)
     cfg = tracker_config_from_dict(state["config"])
     model = ETAPTracker(cfg.model)

@@ -11,9 +11,8 @@ from torch.utils.data import Sampler
 class ResumableSampler(Sampler[int]):
     """Seeded permutation per epoch, split over DDP ranks (rank::world), started at item `start`."""
 
-    def __init__(self, length: int, seed: int, rank: int = 0, world_size: int = 1, shuffle: bool = True) -> None:
+    def __init__(self, length: int, seed: int, rank: int = 0, world_size: int = 1) -> None:
         self.length, self.seed, self.rank, self.world_size = length, seed, rank, world_size
-        self.shuffle = shuffle
         self.epoch, self.start = 0, 0
 
     def set_position(self, epoch: int, start: int) -> None:
@@ -21,11 +20,8 @@ class ResumableSampler(Sampler[int]):
 
     def epoch_indices(self) -> list[int]:
         """This rank's indices of the current epoch, equal-length on every rank (tail dropped)."""
-        if self.shuffle:
-            generator = torch.Generator().manual_seed(self.seed * 1_000_003 + self.epoch)
-            order = torch.randperm(self.length, generator=generator).tolist()
-        else:
-            order = list(range(self.length))
+        generator = torch.Generator().manual_seed(self.seed * 1_000_003 + self.epoch)
+        order = torch.randperm(self.length, generator=generator).tolist()
         per_rank = self.length // self.world_size
         return order[self.rank::self.world_size][:per_rank]
 

@@ -79,6 +79,7 @@ def test_train_and_evaluate_commands(tmp_path, capsys):
      "model.size"),
     (["train", "--config", "no_such_config", "--data", "synthetic:1", "--out", "RUN"], "does not exist"),
     (["evaluate", "--checkpoint", "missing.pt", "--data", "synthetic:1"], "does not exist"),
+    (["evaluate", "--checkpoint", "missing.pt", "--data", "synthetic:1", "--batch-size", "0"], "batch-size"),
 ])
 def test_bad_command_input_is_one_line_and_exit_2(argv, message, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
@@ -134,3 +135,16 @@ def test_loader_workers_give_the_same_losses(tiny_config, tmp_path):
     train(cfg, data, tmp_path / "worker", progress=False)
     inline, worker = read_log(tmp_path / "inline"), read_log(tmp_path / "worker")
     assert [r["total"] for r in inline] == pytest.approx([r["total"] for r in worker], rel=1e-6)
+
+
+def test_sampler_shards_ranks_and_starts_mid_epoch():
+    from eventkubric.tracker.sampler import ResumableSampler
+
+    ranks = [ResumableSampler(10, seed=3, rank=r, world_size=3) for r in range(3)]
+    shards = [list(s) for s in ranks]
+    assert all(len(s) == 3 for s in shards) and len(set(sum(shards, []))) == 9  # disjoint, tail dropped
+    again = ResumableSampler(10, seed=3, rank=1, world_size=3)
+    again.set_position(0, 2)
+    assert list(again) == shards[1][2:] and len(again) == 1
+    again.set_position(1, 0)
+    assert list(again) != shards[1]  # a new permutation per epoch
