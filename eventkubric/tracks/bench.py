@@ -1,12 +1,15 @@
-"""`eventkubric bench tracks`: time to compute tracks for a preview-size and a paper-size sample.
+"""`eventkubric bench tracks`: time to compute 2048 tracks for a preview-size and a paper-size sample.
 
-Inputs are closed-form ray-cast scenes (eventkubric.tracks.analytic) written frame by frame into a
-compressed sample file, as the render stage writes them, so the timing includes reading the passes
-back. Peak Python/numpy memory during the track computation is reported to show it stays bounded.
+Analytic inputs: closed-form ray-cast scenes (eventkubric.tracks.analytic) written frame by frame into a
+compressed sample file, as the render stage writes them, so the timing includes reading the passes back.
+Real inputs (full run, when the render stage is installed): a hand-made scene rendered by Blender at
+preview size with the preview preset, tracks timed on that file beside its render time; for the paper
+size, the render time of 2 frames at 512x512 with the paper preset, scaled to 96 frames (an estimate).
 """
 
 from __future__ import annotations
 
+import importlib.util
 import tempfile
 import time
 import tracemalloc
@@ -15,7 +18,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from eventkubric.config import TracksConfig
+from eventkubric.config import TracksConfig, load_config
 from eventkubric.seeding import stage_rng
 from eventkubric.tracks.analytic import rolling_scene
 from eventkubric.tracks.checks import depth_errors, flow_errors
@@ -23,40 +26,68 @@ from eventkubric.tracks.compute import compute_tracks
 
 SIZES = {"preview": (128, 128, 24), "paper": (512, 512, 96)}
 QUICK_SIZES = {"preview": (64, 64, 12), "paper": (128, 128, 24)}
+NUM_TRACKS = 2048
 
 
-def _measure(name: str, size: tuple[int, int, int], num_tracks: int, folder: Path) -> dict:
-    width, height, frames = size
-    scene = rolling_scene(width, height, frames, camera_move=3.0)
-    path = folder / f"{name}.h5"
-    with h5py.File(path, "w") as h5:
-        scene.write(h5, flow=True)
-    cfg = TracksConfig(num_tracks=num_tracks)
+def _time_tracks(path: Path, prefix: str) -> dict:
+    """Seconds, peak numpy memory and agreement with the file's own flow/depth for 2048 tracks."""
     with h5py.File(path, "r") as h5:
         tracemalloc.start()
         start = time.perf_counter()
-        tracks = compute_tracks(h5, cfg, stage_rng(0, 0, "tracks"))
+        tracks = compute_tracks(h5, TracksConfig(num_tracks=NUM_TRACKS), stage_rng(0, 0, "tracks"))
         seconds = time.perf_counter() - start
         peak = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
         flow = flow_errors(tracks, h5["frames/forward_flow"], h5["frames/segmentation"])
         depth = depth_errors(tracks, h5["frames/depth"], h5["frames/segmentation"])
-    return {
-        f"{name}_size": f"{width}x{height}x{frames}",
-        f"{name}_num_tracks": tracks.num_tracks,
-        f"{name}_seconds": round(seconds, 3),
-        f"{name}_peak_mib": round(peak / 2**20, 1),
-        f"{name}_visible_fraction": round(float(tracks.visible.mean()), 3),
-        f"{name}_flow_median_error_px": float(np.median(flow)),
-        f"{name}_depth_within_1pct": round(float(np.mean(depth < 0.01)), 4),
-    }
+        size = "x".join(str(n) for n in h5["frames/depth"].shape[::-1])
+    return {f"{prefix}_size": size, f"{prefix}_num_tracks": tracks.num_tracks,
+            f"{prefix}_seconds": round(seconds, 3), f"{prefix}_peak_mib": round(peak / 2**20, 1),
+            f"{prefix}_visible_fraction": round(float(tracks.visible.mean()), 3),
+            f"{prefix}_flow_median_error_px": float(np.median(flow)),
+            f"{prefix}_depth_within_1pct": round(float(np.mean(depth < 0.01)), 4)}
+
+
+def _analytic(name: str, size: tuple[int, int, int], folder: Path) -> dict:
+    width, height, frames = size
+    path = folder / f"analytic_{name}.h5"
+    with h5py.File(path, "w") as h5:
+        rolling_scene(width, height, frames, camera_move=3.0).write(h5, flow=True)
+    return _time_tracks(path, f"analytic_{name}")
+
+
+def _render(folder: Path, preset: str, width: int, height: int, frames: int) -> tuple[Path, float]:
+    from eventkubric.render import render_sample
+    from eventkubric.tracks.handmade_scenes import rolling_behind_wall
+
+    spec, traj = rolling_behind_wall(folder, width, height, frames, camera_shift=1.0)
+    path = folder / f"render_{preset}_{width}.h5"
+    with h5py.File(path, "w") as h5:
+        timings = render_sample(spec, traj, load_config(preset), h5)
+    return path, float(timings["total_s"])
+
+
+def _real(folder: Path) -> dict:
+    preview = load_config("preview").render
+    path, render_s = _render(folder, "preview", preview.width, preview.height, preview.num_frames)
+    result = _time_tracks(path, "render_preview")
+    result["render_preview_render_seconds"] = round(render_s, 2)
+    result["render_preview_tracks_over_render"] = round(result["render_preview_seconds"] / render_s, 5)
+    paper = load_config("eventkubric").render
+    _, two_frames_s = _render(folder, "eventkubric", paper.width, paper.height, 2)
+    result["paper_render_seconds_estimate"] = round(two_frames_s / 2 * paper.num_frames, 1)
+    return result
 
 
 def run_benchmark(quick: bool = False) -> dict:
-    """Seconds (and peak memory) to compute 2048 tracks per sample size; render time is measured elsewhere."""
-    result: dict = {"inputs": "analytic ray-cast scene (floor, wall, rolling ball, spinning box), "
-                              "compressed HDF5 read frame by frame"}
-    with tempfile.TemporaryDirectory(prefix="ek_tracks_bench_") as folder:
+    """Track timings on analytic inputs (both sizes) and, in a full run with Blender, on real renders."""
+    result: dict = {"analytic_inputs": "ray-cast floor, wall, rolling ball, spinning box; compressed HDF5"}
+    with tempfile.TemporaryDirectory(prefix="ek_tracks_bench_") as tmp:
+        folder = Path(tmp)
         for name, size in (QUICK_SIZES if quick else SIZES).items():
-            result.update(_measure(name, size, 2048, Path(folder)))
+            result.update(_analytic(name, size, folder))
+        if not quick and importlib.util.find_spec("eventkubric.render.stage") is not None:
+            result.update(_real(folder))
+            result["paper_tracks_over_render_estimate"] = round(
+                result["analytic_paper_seconds"] / result["paper_render_seconds_estimate"], 5)
     return result

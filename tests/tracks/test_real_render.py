@@ -12,7 +12,7 @@ from eventkubric.tracks.checks import depth_errors, flow_errors
 from eventkubric.tracks.visibility import DEPTH_OCCLUDED
 
 render_stage = pytest.importorskip("eventkubric.render.stage", reason="render stage not merged yet")
-render_scenes = pytest.importorskip("tests.tracks.render_scenes")
+from eventkubric.tracks import handmade_scenes  # noqa: E402
 
 
 def _render(folder, build):
@@ -26,7 +26,7 @@ def _render(folder, build):
 @pytest.fixture(scope="module")
 def wall_sample(tmp_path_factory):
     """Ball rolling behind a wall, camera sliding sideways; tracks written into the sample file."""
-    path = _render(tmp_path_factory.mktemp("wall"), render_scenes.rolling_behind_wall)
+    path = _render(tmp_path_factory.mktemp("wall"), handmade_scenes.rolling_behind_wall)
     with h5py.File(path, "r+") as h5:
         tracks = compute_tracks(h5, TracksConfig(num_tracks=128), np.random.default_rng(0))
         write_tracks(h5, tracks)
@@ -78,7 +78,7 @@ def test_query_lies_on_its_own_track_and_every_segment_gets_points(wall_sample):
 
 
 def test_single_object_static_camera_background_tracks_stay_put(tmp_path):
-    path = _render(tmp_path, render_scenes.single_ball_static_camera)
+    path = _render(tmp_path, handmade_scenes.single_ball_static_camera)
     with h5py.File(path, "r") as h5:
         tracks = compute_tracks(h5, TracksConfig(num_tracks=96), np.random.default_rng(1))
         flow = h5["frames/forward_flow"][()]
@@ -88,3 +88,25 @@ def test_single_object_static_camera_background_tracks_stay_put(tmp_path):
     assert np.abs(tracks.points[background] - tracks.points[background][:, :1]).max() < 1e-3
     assert tracks.visible[background].mean() > 0.9
     assert np.abs(flow[seg == 0]).max() < 1e-3  # the renderer agrees: the floor does not move
+
+
+def test_smoke_scene_tracks_agree_with_the_rendered_flow_and_depth(tmp_path, smoke_config):
+    """The issue's check on a sampled and simulated smoke scene (needs the scene stage on main)."""
+    import eventkubric.scene as scene
+
+    if not hasattr(scene, "sample_scene"):
+        pytest.skip("scene stage not merged yet")
+    spec = scene.sample_scene(smoke_config, 0, 0)
+    traj = scene.simulate(spec, smoke_config)
+    path = tmp_path / "smoke.h5"
+    with h5py.File(path, "w") as h5:
+        render_stage.render_sample(spec, traj, smoke_config, h5)
+        tracks = compute_tracks(h5, smoke_config.tracks, np.random.default_rng(0))
+        flow = flow_errors(tracks, h5["frames/forward_flow"], h5["frames/segmentation"])
+        depth = depth_errors(tracks, h5["frames/depth"], h5["frames/segmentation"])
+        frames = np.unique(tracks.queries[:, 0]).astype(int)
+        present = np.unique(h5["frames/segmentation"][frames])
+    assert tracks.num_tracks == smoke_config.tracks.num_tracks
+    assert len(flow) > 50 and np.median(flow) < 0.1
+    assert np.mean(depth < 0.01) > 0.99
+    np.testing.assert_array_equal(np.unique(tracks.segment), present)
