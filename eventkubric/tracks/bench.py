@@ -3,8 +3,8 @@
 Analytic inputs: closed-form ray-cast scenes (eventkubric.tracks.analytic) written frame by frame into a
 compressed sample file, as the render stage writes them, so the timing includes reading the passes back.
 Real inputs (full run, when the render stage is installed): a hand-made scene rendered by Blender at
-preview size with the preview preset, tracks timed on that file beside its render time; for the paper
-size, the render time of 2 frames at 512x512 with the paper preset, scaled to 96 frames (an estimate).
+preview size with the preview preset, tracks timed on that file beside its render time. A paper-size
+render (minutes per frame on CPU) is left to the render stage's own benchmark.
 """
 
 from __future__ import annotations
@@ -73,9 +73,6 @@ def _real(folder: Path) -> dict:
     result = _time_tracks(path, "render_preview")
     result["render_preview_render_seconds"] = round(render_s, 2)
     result["render_preview_tracks_over_render"] = round(result["render_preview_seconds"] / render_s, 5)
-    paper = load_config("eventkubric").render
-    _, two_frames_s = _render(folder, "eventkubric", paper.width, paper.height, 2)
-    result["paper_render_seconds_estimate"] = round(two_frames_s / 2 * paper.num_frames, 1)
     return result
 
 
@@ -88,6 +85,4 @@ def run_benchmark(quick: bool = False) -> dict:
             result.update(_analytic(name, size, folder))
         if not quick and importlib.util.find_spec("eventkubric.render.stage") is not None:
             result.update(_real(folder))
-            result["paper_tracks_over_render_estimate"] = round(
-                result["analytic_paper_seconds"] / result["paper_render_seconds_estimate"], 5)
     return result
