@@ -17,6 +17,8 @@ from eventkubric.errors import InputError
 from eventkubric.tracks.geometry import pixel_rays
 from eventkubric.tracks.inputs import TrackInputs
 
+FACING_MARGIN = 1e-3  # query normals must face the camera clearly, so rounding cannot flip the query frame
+
 
 @dataclass
 class Queries:
@@ -41,7 +43,7 @@ def _usable(inputs: TrackInputs, t: int, yy: np.ndarray, xx: np.ndarray, rays_ca
     segment = inputs.frame("segmentation", t)[yy, xx].astype(np.int64)
     normal = inputs.frame("normals", t)[yy, xx].astype(np.float64)
     rays_world = rays_cam @ inputs.camera_poses[t, :3, :3].T
-    facing = np.einsum("ni,ni->n", normal, rays_world) < 0
+    facing = np.einsum("ni,ni->n", normal, rays_world) < -FACING_MARGIN
     usable = np.isfinite(distance) & (distance > 0) & facing
     if wanted is not None:
         usable &= np.isin(segment, wanted)
