@@ -205,3 +205,16 @@ def test_near_coplanar_occluder_is_caught_by_the_segment_test():
     assert not np.any(tracks.reasons[hidden] & DEPTH_OCCLUDED)
     _, _, oracle = exact_tracks(scene, tracks)
     assert not oracle[hidden].any()
+
+
+def test_ids_are_read_at_the_nearest_pixel_centre(case):
+    """With no neighbourhood (radius 0) only the pixel whose centre is nearest decides the id test.
+
+    Reading floor(x) instead of floor(x + 0.5) doubles the disagreement with the oracle here and makes
+    points visible where they are not (17 and 96 point-frames against 0 and 4).
+    """
+    scene, sample, _ = case
+    tracks = compute_tracks(sample, TracksConfig(num_tracks=1024, segment_radius=0), np.random.default_rng(7))
+    _, _, oracle = exact_tracks(scene, tracks)
+    assert np.mean(oracle != tracks.visible) < 0.01
+    assert np.mean(tracks.visible & ~oracle) < 0.0005
