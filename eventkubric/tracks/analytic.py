@@ -171,8 +171,9 @@ class AnalyticScene:
         for t in range(self.num_frames):
             hits = self.render(t)
             fwd = self.forward_flow(t, hits).reshape(*shape, 2).astype(np.float32) if flow else None
-            yield (t, hits.distance.reshape(shape).astype(np.float32), hits.segment.reshape(shape).astype(np.uint16),
-                   hits.normal.reshape(*shape, 3).astype(np.float16), fwd)
+            yield (t, hits.distance.reshape(shape).astype(np.float32),
+                   hits.segment.reshape(shape).astype(np.uint16), hits.normal.reshape(*shape, 3).astype(np.float16),
+                   fwd)
 
     def to_sample(self) -> dict[str, np.ndarray]:
         """The contract keys the track stage reads, plus exact `frames/forward_flow`, as numpy arrays."""

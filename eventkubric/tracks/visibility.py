@@ -73,8 +73,9 @@ def occlusion_flags(inputs: TrackInputs, cfg: TracksConfig, xy: np.ndarray, cam_
     flags[cam_z <= MIN_DEPTH] |= BEHIND_CAMERA
     flags[~facing] |= FACING_AWAY
     cols, rows = nearest_pixel(xy)
-    inside = (cols >= 0) & (cols < inputs.width) & (rows >= 0) & (rows < inputs.height) & (cam_z > MIN_DEPTH)
-    flags[~inside] |= OUTSIDE_IMAGE
+    in_bounds = (cols >= 0) & (cols < inputs.width) & (rows >= 0) & (rows < inputs.height)
+    flags[~in_bounds] |= OUTSIDE_IMAGE
+    inside = in_bounds & (cam_z > MIN_DEPTH)
     for t in range(inputs.num_frames):
         on = np.flatnonzero(inside[:, t])
         if len(on) == 0:

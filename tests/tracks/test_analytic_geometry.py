@@ -11,7 +11,7 @@ from eventkubric.tracks.checks import depth_errors, flow_errors
 from eventkubric.tracks.geometry import pixel_rays, project, world_to_camera
 from eventkubric.tracks.inputs import read_inputs
 from eventkubric.tracks.queries import grid_candidates
-from eventkubric.tracks.visibility import DEPTH_OCCLUDED, FACING_AWAY, SEGMENT_ABSENT
+from eventkubric.tracks.visibility import BEHIND_CAMERA, DEPTH_OCCLUDED, FACING_AWAY, SEGMENT_ABSENT
 
 SIZE, FRAMES = 96, 24
 
@@ -153,7 +153,8 @@ def test_fewer_tracks_only_when_the_grid_has_fewer_usable_points():
 
 def single_ball_scene(frames: int, camera: np.ndarray) -> AnalyticScene:
     xs = np.linspace(-2.0, 2.0, frames)
-    ball = Shape("sphere", np.array(0.7), np.stack([pose(rotation([0, 1, 0], x / 0.7), [x, 0.0, 0.7]) for x in xs]))
+    poses = [pose(rotation([0, 1, 0], x / 0.7), [x, 0.0, 0.7]) for x in xs]
+    ball = Shape("sphere", np.array(0.7), np.stack(poses))
     return AnalyticScene(64, 64, intrinsics(64, 64, 80.0), np.repeat(camera[None], frames, axis=0), [ball])
 
 
@@ -218,3 +219,17 @@ def test_ids_are_read_at_the_nearest_pixel_centre(case):
     _, _, oracle = exact_tracks(scene, tracks)
     assert np.mean(oracle != tracks.visible) < 0.01
     assert np.mean(tracks.visible & ~oracle) < 0.0005
+
+
+def test_points_passed_by_a_forward_moving_camera_are_behind_it_and_stay_finite():
+    frames = 8
+    positions = [np.array([0.0, -6.0 + 10.0 * s, 2.0]) for s in np.linspace(0, 1, frames)]
+    cameras = np.stack([look_at(p, p + np.array([0.0, 6.0, -2.0])) for p in positions])
+    scene = AnalyticScene(48, 48, intrinsics(48, 48, 40.0), cameras, [])
+    tracks = compute_tracks(scene.to_sample(), TracksConfig(num_tracks=64), np.random.default_rng(0))
+    behind = (tracks.reasons & BEHIND_CAMERA).astype(bool)
+    assert behind[:, -1].sum() > 10 and not behind[:, 0].any()
+    assert not tracks.visible[behind].any() and np.isfinite(tracks.points).all()
+    _, _, oracle = exact_tracks(scene, tracks)
+    assert not oracle[behind].any()
+    assert np.mean(oracle == tracks.visible) > 0.98
