@@ -1,0 +1,97 @@
+"""`eventkubric bench tracker`: training steps/s and inference frames/s of the tiny and paper-size model.
+
+Inputs are random tensors of the loader's shapes (speed does not depend on their content): the tiny model
+at the smoke size (64x64, 64 tracks, 24 steps per item), the paper model at 512x512 with 256 tracks on
+one 8-step window (a 24-step item costs about 5 windows; on a CPU one such step takes minutes, so it is
+timed once, without warm-up). `quick` measures the tiny model only.
+"""
+
+from __future__ import annotations
+
+import time
+
+import torch
+
+from eventkubric.tracker.config import TrackerConfig, load_tracker_config
+from eventkubric.tracker.model import ETAPTracker, count_parameters
+from eventkubric.tracker.objective import TrainingObjective
+from eventkubric.tracker.train import build_optimiser
+
+# name: (config, resolution, tracks, steps per item, warm-up runs)
+CASES = {"tiny": ("train_tiny", 64, 64, 24, 1), "paper": ("train_etap", 512, 256, 8, 0)}
+
+
+def _batch(cfg: TrackerConfig, size: int, tracks: int, t: int, device: torch.device) -> dict:
+    g = torch.Generator().manual_seed(0)
+    c = cfg.model.in_channels
+    positions = torch.rand(1, t, tracks, 2, generator=g) * (size - 1)
+    item = {"representations": torch.randn(1, t, c, size, size, generator=g), "tracks": positions,
+            "visibility": (torch.rand(1, t, tracks, generator=g) > 0.2).float(),
+            "queries": torch.cat([torch.zeros(1, tracks, 1), positions[:, 0]], dim=-1)}
+    item.update({f"twin_{k}": v.flip(1) for k, v in item.items() if k != "queries"})
+    item["twin_time_index"] = torch.arange(t - 1, -1, -1)[None]
+    return {k: v.to(device) for k, v in item.items()}
+
+
+def _sync(device: torch.device) -> None:
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def measure(name: str, repeats: int, device: torch.device) -> dict:
+    config_name, size, tracks, steps, warmup = CASES[name]
+    cfg = load_tracker_config(config_name)
+    torch.manual_seed(0)
+    objective = TrainingObjective(ETAPTracker(cfg.model), cfg.loss).to(device)
+    optimiser, schedule = build_optimiser(objective, cfg)
+    batch = _batch(cfg, size, tracks, steps, device)
+
+    def train_step() -> None:
+        losses = objective(batch, align=True)
+        optimiser.zero_grad(set_to_none=True)
+        losses["total"].backward()
+        torch.nn.utils.clip_grad_norm_(objective.parameters(), cfg.train.grad_clip)
+        optimiser.step()
+        schedule.step()
+
+    objective.train()
+    for _ in range(warmup):  # allocations, kernel selection
+        train_step()
+    _sync(device)
+    start = time.perf_counter()
+    for _ in range(repeats):
+        train_step()
+    _sync(device)
+    train_s = (time.perf_counter() - start) / repeats
+    tracker = objective.tracker.eval()
+    with torch.no_grad():
+        for _ in range(warmup):
+            tracker(batch["representations"], batch["queries"])
+        _sync(device)
+        start = time.perf_counter()
+        for _ in range(repeats):
+            tracker(batch["representations"], batch["queries"])
+        _sync(device)
+        infer_s = (time.perf_counter() - start) / repeats
+    return {"parameters": count_parameters(objective.tracker), "resolution": size, "tracks": tracks,
+            "steps_per_item": steps, "train_steps_per_s": 1.0 / train_s, "train_seconds_per_step": train_s,
+            "inference_frames_per_s": steps / infer_s, "inference_seconds_per_item": infer_s,
+            "train_iterations": cfg.model.train_iterations, "eval_iterations": cfg.model.eval_iterations}
+
+
+def run_benchmark(quick: bool) -> dict:
+    device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    result: dict = {"device": str(device) if device.type == "cpu" else torch.cuda.get_device_name(device),
+                    "torch_threads": torch.get_num_threads(), "quick": quick}
+    result["tiny"] = measure("tiny", 3 if quick else 10, device)
+    if device.type == "cpu" and torch.get_num_threads() > 1:
+        # small ops suffer from thread oversubscription on a shared machine: show the one-thread figure too
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)
+        try:
+            result["tiny_one_thread"] = measure("tiny", 3 if quick else 10, device)
+        finally:
+            torch.set_num_threads(threads)
+    if not quick:
+        result["paper"] = measure("paper", 1 if device.type == "cpu" else 5, device)
+    return result
