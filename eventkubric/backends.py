@@ -33,7 +33,9 @@ def _crashed(job: SampleJob, max_retries: int, reason: str) -> tuple[SampleJob |
     return None, SampleOutcome(job.index, "failed", attempts=1, errors=[error])
 
 
-def run_serial(jobs: Iterable[SampleJob], on_outcome: OnOutcome) -> None:
+def run_serial(jobs: Iterable[SampleJob], threads: int, on_outcome: OnOutcome) -> None:
+    """In this process (`--workers 1`): no start-up cost, but a crashing renderer ends the run."""
+    apply_worker_environment(threads)
     for job in jobs:
         on_outcome(generate_sample(job))
 

@@ -220,7 +220,7 @@ def generate(plan: Plan) -> int:
         if plan.backend == "ray":
             run_ray(jobs, plan.ray_address, plan.threads, retries, progress)
         elif plan.workers == 1:
-            run_serial(jobs, progress)
+            run_serial(jobs, plan.threads, progress)
         else:
             run_pool(jobs, plan.workers, plan.threads, retries, progress)
     finally:
