@@ -71,7 +71,8 @@ def paper_estimate(preview: dict, cores: int) -> dict:
     pixels_frames = (paper.render.width * paper.render.height * paper.render.num_frames) / (
         small.render.width * small.render.height * small.render.num_frames)
     motion = paper.render.width / small.render.width
-    scale = {"scene": 1.0, "simulate": 1.0, "render": pixels_frames * paper.render.samples / small.render.samples,
+    spp = paper.render.samples / small.render.samples
+    scale = {"scene": 1.0, "simulate": 1.0, "render": pixels_frames * spp,
              "upsample": pixels_frames * motion, "events": pixels_frames * motion,
              "tracks": pixels_frames, "pack": pixels_frames}
     stages = preview["stage_s"]

@@ -26,7 +26,8 @@ from eventkubric import __version__
 from eventkubric.config import ANNOTATIONS, Config, config_from_dict
 from eventkubric.dataset.h5io import FORMAT_VERSION
 from eventkubric.dataset.manifest import failure_path
-from eventkubric.dataset.sample import STAGE_LOG, WORK_DIR, pack, publish, sample_name, sample_path, write_json_atomic
+from eventkubric.dataset.sample import (STAGE_LOG, WORK_DIR, pack, publish, sample_name, sample_path,
+                                        write_json_atomic)
 from eventkubric.errors import EventKubricError, RenderError, SampleError, SimulationError
 from eventkubric.seeding import stage_rng
 

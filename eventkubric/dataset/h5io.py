@@ -20,7 +20,8 @@ def compression(level: int = 5) -> dict[str, Any]:
     makes reading (and so `eventkubric validate`) fail on them."""
     if level <= 0:
         return {"fletcher32": True}
-    return {**hdf5plugin.Blosc(cname="zstd", clevel=level, shuffle=hdf5plugin.Blosc.SHUFFLE), "fletcher32": True}
+    blosc = hdf5plugin.Blosc(cname="zstd", clevel=level, shuffle=hdf5plugin.Blosc.SHUFFLE)
+    return {**blosc, "fletcher32": True}
 
 
 def frame_dataset(group: h5py.Group, name: str, num_frames: int, frame_shape: tuple[int, ...],

@@ -55,7 +55,8 @@ def draw_tracks(image: np.ndarray, points: np.ndarray, visible: np.ndarray, fram
                        cv2.LINE_AA)
 
 
-def preview_frames(h5: h5py.File, scale: int, tail: int, max_tracks: int, with_rgb: bool) -> Iterator[np.ndarray]:
+def preview_frames(h5: h5py.File, scale: int, tail: int, max_tracks: int,
+                   with_rgb: bool) -> Iterator[np.ndarray]:
     height, width = int(h5.attrs["height"]), int(h5.attrs["width"])
     stamps = h5["frames/timestamps"][:]
     chosen = np.linspace(0, h5["tracks/points"].shape[0] - 1, min(max_tracks, h5["tracks/points"].shape[0]))

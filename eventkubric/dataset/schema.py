@@ -56,10 +56,6 @@ GROUPS = ("events", "frames", "tracks", "camera", "objects")
 assert {f"frames/{name}" for name in ANNOTATIONS} == {k for k, f in FIELDS.items() if f.optional}
 
 
-def annotation_key(name: str) -> str:
-    return f"frames/{name}"
-
-
 def dtype_matches(actual: np.dtype, expected: str) -> bool:
     """True when an h5py dataset dtype is the contract dtype (strings: any variable or fixed string)."""
     if expected == "str":
