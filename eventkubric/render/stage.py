@@ -29,6 +29,8 @@ def render_sample(spec: SceneSpec, traj: Trajectories, cfg: Config, h5file: h5py
     Each frame is rendered twice: the beauty (cfg.render.samples, filtered, denoised if asked) and a
     1-sample data render for the annotation passes. `annotations=False` skips the data render (and leaves
     the annotation datasets at their fill values); it exists for the benchmark's beauty-only baseline.
+    With `preview_dir`, PNG previews of every frame are written there (the caller decides, e.g. from
+    cfg.render.previews).
     Returns timings in seconds and the device used.
     """
     started = time.perf_counter()
@@ -56,7 +58,7 @@ def render_sample(spec: SceneSpec, traj: Trajectories, cfg: Config, h5file: h5py
             timings["data_s"] += time.perf_counter() - tick
             tick = time.perf_counter()
             writer.write(k, arrays)
-            if preview_dir is not None and cfg.render.previews:
+            if preview_dir is not None:
                 write_previews(Path(preview_dir), k, arrays)
             timings["write_s"] += time.perf_counter() - tick
     timings["total_s"] = time.perf_counter() - started

@@ -1,0 +1,58 @@
+"""Render one scene through stages 1-3 (scene, simulate, render) into DIR/sample_000000.h5 with PNG previews.
+
+The configuration is parsed and validated before anything touches DIR, so bad input writes nothing; the
+sample file is written under a temporary name and renamed when complete.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+from eventkubric.config import add_config_arguments, config_from_args
+from eventkubric.errors import ConfigError, DatasetError
+
+SAMPLE_NAME = "sample_000000.h5"
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    add_config_arguments(parser, default_preset="preview")
+    parser.add_argument("--out", required=True, help="output folder (created if missing)")
+    parser.add_argument("--seed", type=int, default=None, help="scene seed (default: dataset.seed of the config)")
+
+
+def run(args: argparse.Namespace) -> int:
+    cfg = config_from_args(args)
+    seed = cfg.dataset.seed if args.seed is None else args.seed
+    if seed < 0:
+        raise ConfigError(f"--seed must be >= 0, got {seed}")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise DatasetError(f"--out '{out}' exists and is not a folder; choose a folder path")
+
+    import h5py
+
+    from eventkubric.render import render_sample
+    from eventkubric.scene import sample_scene, simulate
+
+    started = time.perf_counter()
+    spec = sample_scene(cfg, seed, 0)
+    traj = simulate(spec, cfg)
+    simulated = time.perf_counter() - started
+    out.mkdir(parents=True, exist_ok=True)
+    final, partial = out / SAMPLE_NAME, out / f".{SAMPLE_NAME}.partial"
+    try:
+        with h5py.File(partial, "w") as h5file:
+            h5file.attrs.update({"seed": seed, "index": 0, "config": cfg.to_json()})
+            timings = render_sample(spec, traj, cfg, h5file, preview_dir=out / "previews")
+        os.replace(partial, final)
+    finally:
+        partial.unlink(missing_ok=True)
+    timings["scene_and_simulate_s"] = simulated
+    print(f"wrote {final} ({spec.num_frames} frames of {spec.camera.width}x{spec.camera.height}, "
+          f"{len(spec.objects)} objects, {spec.camera.motion} camera) and previews in {out / 'previews'}")
+    print(json.dumps({k: round(v, 3) if isinstance(v, float) else v for k, v in timings.items()}))
+    return 0
