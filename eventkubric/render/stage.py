@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import tempfile
 import time
 from pathlib import Path
@@ -31,41 +32,60 @@ def render_sample(spec: SceneSpec, traj: Trajectories, cfg: Config, h5file: h5py
     the annotation datasets at their fill values); it exists for the benchmark's beauty-only baseline.
     With `preview_dir`, PNG previews of every frame are written there (the caller decides, e.g. from
     cfg.render.previews).
-    Returns timings in seconds and the device used.
+    Returns wall and CPU seconds per phase (build, beauty, data, write) and the device used.
     """
-    started = time.perf_counter()
-    scene = blender_scene.build_scene(spec, traj)  # validates inputs and assets before anything is written
-    writer = FrameWriter(h5file, spec, traj, cfg.output.compression_level)
-    size = (spec.camera.width, spec.camera.height)
-    device = engine.configure_engine(scene, cfg.render, size, sampling_seed(spec))
-    rays = passes.ray_lengths(np.asarray(traj.intrinsics, dtype=np.float64), *size)
-    timings = {"build_s": time.perf_counter() - started, "beauty_s": 0.0, "data_s": 0.0, "write_s": 0.0}
-    blank = _blank_annotations(spec)
+    clock = _Clock()
+    with clock("build"):
+        scene = blender_scene.build_scene(spec, traj)  # validates inputs and assets before anything is written
+        size = (spec.camera.width, spec.camera.height)
+        device = engine.configure_engine(scene, cfg.render, size, sampling_seed(spec))
+        writer = FrameWriter(h5file, spec, traj, cfg.output.compression_level)
+        rays = passes.ray_lengths(np.asarray(traj.intrinsics, dtype=np.float64), *size)
+        blank = _blank_annotations(spec)
     with tempfile.TemporaryDirectory(prefix="eventkubric_render_") as tmp:
         beauty_path, data_path = Path(tmp) / "beauty.exr", Path(tmp) / "data.exr"
         for k in range(spec.num_frames):
             scene.frame_set(blender_scene.blender_frame(k))
-            tick = time.perf_counter()
-            engine.use_beauty(scene, cfg.render)
-            arrays = passes.beauty_frame(engine.render_to(scene, beauty_path))
-            timings["beauty_s"] += time.perf_counter() - tick
-            tick = time.perf_counter()
-            if annotations:
-                engine.use_data(scene)
-                arrays.update(passes.data_frame(engine.render_to(scene, data_path), rays))
-            else:
-                arrays.update(blank)
-            timings["data_s"] += time.perf_counter() - tick
-            tick = time.perf_counter()
-            writer.write(k, arrays)
-            if preview_dir is not None:
-                write_previews(Path(preview_dir), k, arrays)
-            timings["write_s"] += time.perf_counter() - tick
-    timings["total_s"] = time.perf_counter() - started
+            with clock("beauty"):
+                engine.use_beauty(scene, cfg.render)
+                arrays = passes.beauty_frame(engine.render_to(scene, beauty_path))
+            with clock("data"):
+                if annotations:
+                    engine.use_data(scene)
+                    arrays.update(passes.data_frame(engine.render_to(scene, data_path), rays))
+                else:
+                    arrays.update(blank)
+            with clock("write"):
+                writer.write(k, arrays)
+                if preview_dir is not None:
+                    write_previews(Path(preview_dir), k, arrays)
+    timings = clock.totals()
     timings["seconds_per_frame"] = timings["total_s"] / spec.num_frames
     timings["device"] = device
     timings["num_frames"] = spec.num_frames
     return timings
+
+
+class _Clock:
+    """Wall and process CPU seconds per phase; CPU time stays meaningful on a shared, busy machine."""
+
+    def __init__(self):
+        self.wall: dict[str, float] = {}
+        self.cpu: dict[str, float] = {}
+
+    @contextlib.contextmanager
+    def __call__(self, phase: str):
+        wall, cpu = time.perf_counter(), time.process_time()
+        try:
+            yield
+        finally:
+            self.wall[phase] = self.wall.get(phase, 0.0) + time.perf_counter() - wall
+            self.cpu[phase] = self.cpu.get(phase, 0.0) + time.process_time() - cpu
+
+    def totals(self) -> dict:
+        out = {f"{p}_s": v for p, v in self.wall.items()} | {f"{p}_cpu_s": v for p, v in self.cpu.items()}
+        out["total_s"], out["total_cpu_s"] = sum(self.wall.values()), sum(self.cpu.values())
+        return out
 
 
 def _blank_annotations(spec: SceneSpec) -> dict[str, np.ndarray]:
