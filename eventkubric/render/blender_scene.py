@@ -48,7 +48,10 @@ def load_mesh(path: str, name: str) -> bpy.types.Mesh:
     if not Path(path).is_file():
         raise AssetError(f"mesh file '{path}' does not exist; regenerate the asset cache or fix the path")
     try:
-        mesh = trimesh.load(path, force="mesh", process=False)
+        loaded = trimesh.load(path, force="mesh", process=False)
+        # rebuild from positions only: vertices split at UV/normal seams are merged, so smooth shading
+        # has no seams (materials use object-space coordinates, never UVs)
+        mesh = trimesh.Trimesh(vertices=loaded.vertices, faces=loaded.faces, process=True)
         vertices = np.asarray(mesh.vertices, dtype=np.float64)
         faces = np.asarray(mesh.faces, dtype=np.int64)
     except Exception as exc:  # trimesh raises many unrelated types for unreadable files
@@ -128,7 +131,7 @@ def add_camera(scene: bpy.types.Scene, spec: SceneSpec, traj: Trajectories) -> b
     return camera
 
 
-def _hemisphere(radius: float, segments: int = 96, rings: int = 24) -> tuple[np.ndarray, np.ndarray]:
+def _hemisphere(radius: float, segments: int = 96, rings: int = 24) -> tuple[np.ndarray, list[tuple]]:
     """Vertices and inward-facing quads of a half sphere standing on z = 0 (the backdrop dome)."""
     polar = np.linspace(0.0, math.pi / 2, rings + 1)  # 0 at the top
     azimuth = np.linspace(0.0, 2 * math.pi, segments, endpoint=False)
@@ -140,12 +143,12 @@ def _hemisphere(radius: float, segments: int = 96, rings: int = 24) -> tuple[np.
         for s in range(segments):
             a0, a1 = 1 + r * segments + s, 1 + r * segments + (s + 1) % segments
             faces.append((a0, a1, a1 + segments, a0 + segments))
-    return vertices, np.array(faces, dtype=object)
+    return vertices, faces
 
 
 def _backdrop_object(name: str, vertices, faces, material, collection) -> bpy.types.Object:
     data = bpy.data.meshes.new(name)
-    data.from_pydata(np.asarray(vertices).tolist(), [], [list(f) for f in faces])
+    data.from_pydata(np.asarray(vertices).tolist(), [], faces)
     data.polygons.foreach_set("use_smooth", np.ones(len(data.polygons), dtype=bool))
     data.update()
     data.materials.append(material)
