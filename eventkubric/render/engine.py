@@ -8,6 +8,10 @@ surfaces across an edge. Persistent data keeps the synced scene between the two 
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import os
+import sys
 from pathlib import Path
 
 import bpy
@@ -17,6 +21,27 @@ from eventkubric.errors import RenderError
 
 DATA_PASSES = ("use_pass_z", "use_pass_normal", "use_pass_vector", "use_pass_object_index")
 GPU_BACKENDS = ("OPTIX", "CUDA")
+_LIBC = ctypes.CDLL(None)
+
+
+@contextlib.contextmanager
+def blender_output_silenced():
+    """Send what Blender prints on file descriptor 1 ('Saved: ...', device probing) to /dev/null.
+
+    Cycles logs two lines per render, hundreds per sample, which would bury progress output; failures
+    still surface as exceptions.
+    """
+    sys.stdout.flush()
+    _LIBC.fflush(None)
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as sink:
+            os.dup2(sink.fileno(), 1)
+            yield
+    finally:
+        _LIBC.fflush(None)  # Blender writes through C stdio, buffered when stdout is not a terminal
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 def select_device(scene: bpy.types.Scene, device: str) -> str:
@@ -49,6 +74,11 @@ def configure_engine(scene: bpy.types.Scene, cfg: RenderConfig, size: tuple[int,
 
     Returns the device used, e.g. 'CPU' or 'GPU (OPTIX)'.
     """
+    with blender_output_silenced():  # choosing the denoiser and devices probes (missing) CUDA/HIP libraries
+        return _configure(scene, cfg, size, seed)
+
+
+def _configure(scene: bpy.types.Scene, cfg: RenderConfig, size: tuple[int, int], seed: int) -> str:
     scene.render.engine = "CYCLES"
     scene.render.resolution_x, scene.render.resolution_y = size
     scene.render.resolution_percentage = 100
@@ -107,7 +137,8 @@ def render_to(scene: bpy.types.Scene, path: Path) -> Path:
     """Render the current frame into a multilayer EXR at `path`."""
     scene.render.filepath = str(path)
     try:
-        bpy.ops.render.render(write_still=True)
+        with blender_output_silenced():
+            bpy.ops.render.render(write_still=True)
     except RuntimeError as exc:
         raise RenderError(f"Cycles failed on frame {scene.frame_current}: {exc}".splitlines()[0]) from None
     if not path.is_file():
