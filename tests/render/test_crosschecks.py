@@ -90,6 +90,7 @@ def test_forward_flow_matches_reprojected_static_background(sample):
         error = np.linalg.norm(moved - forward[t], axis=-1)[background]
         assert np.median(np.linalg.norm(forward[t], axis=-1)[background]) > 1.0, "camera must move"
         assert np.median(error) < 0.1, (t, np.median(error))
+        assert error.max() < 0.01, "every background pixel, borders included: flow is never blended"
 
 
 def test_flows_follow_the_moving_object_pose(sample):
@@ -144,7 +145,8 @@ def test_object_coordinates_fixed_on_static_object_surface(sample, scene_inputs)
             points = unproject(depth[t], K, cams[t])[mask]
             local = points @ np.linalg.inv(objs[k - 1, t])[:3, :3].T + np.linalg.inv(objs[k - 1, t])[:3, 3]
             expected = (local - bounds[0]) / (bounds[1] - bounds[0])
-            assert np.median(np.abs(coords[t][mask] - expected)) < 0.01
+            # every pixel, object borders included: the data pass never blends two surfaces
+            assert np.abs(coords[t][mask] - expected).max() < 2e-3
             target = project(points, K, cams[t + 1])
             ok = inside(target, H, W)
             # keep points whose 2x2 neighbourhood at t+1 is entirely this object (no blending with others)
