@@ -1,5 +1,7 @@
 """Assets from every source: normalised render mesh, collision shape, volume; bad files named in errors."""
 
+import argparse
+
 import numpy as np
 import pybullet
 import pytest
@@ -8,6 +10,8 @@ from pybullet_utils.bullet_client import BulletClient
 
 from eventkubric.errors import AssetError
 from eventkubric.scene.catalog import AssetRef, asset_pool, find_asset, pybullet_data_dir
+from eventkubric.scene.collision import build_collision, collision_vertices
+from eventkubric.scene import warm_cache
 from eventkubric.scene.prepare import prepare_asset
 
 
@@ -99,6 +103,13 @@ def test_missing_mesh_file_error_names_the_file(tmp_path):
     missing = tmp_path / "gone.obj"
     with pytest.raises(AssetError, match="gone.obj.*does not exist"):
         prepare_asset(AssetRef("user/x/gone.obj", "user", path=str(missing)))
+    with pytest.raises(AssetError, match="gone.obj.*does not exist"):
+        prepare_asset(missing)
+
+
+def test_a_plain_mesh_path_can_be_prepared(box_folder):
+    asset = prepare_asset(box_folder / "box.ply")
+    assert asset.asset_id == "file/box.ply" and asset.volume == pytest.approx(0.125)
 
 
 def test_bad_user_folders_are_rejected(tmp_path):
@@ -115,3 +126,30 @@ def test_prepared_assets_are_reused_from_the_cache(asset_cache):
     folders = sorted(p.name for p in (asset_cache / "assets").iterdir())
     assert prepare_asset(ref) == first or prepare_asset(ref).mesh_path == first.mesh_path
     assert sorted(p.name for p in (asset_cache / "assets").iterdir()) == folders
+
+
+def test_failed_decomposition_falls_back_to_the_convex_hull(tmp_path):
+    """V-HACD runs in a child process; when it cannot finish (here: no time) the hull is used instead."""
+    mesh = trimesh.creation.torus(major_radius=1.0, minor_radius=0.3)
+    mesh.export(tmp_path / "torus.obj")
+    settings = {"convex_tolerance": 0.97, "timeout_s": 0.01, "vhacd": {"resolution": 20000}}
+    with pytest.warns(UserWarning, match="V-HACD failed"):
+        info = build_collision(mesh, tmp_path / "torus.obj", tmp_path / "collision.obj", True, settings)
+    assert info == {"method": "convex_hull_fallback", "parts": 1}
+    assert np.allclose(sorted(collision_vertices(str(tmp_path / "collision.obj")).max(axis=0)),
+                       sorted(mesh.convex_hull.vertices.max(axis=0)))
+
+
+def test_prepare_assets_command_builds_the_whole_pool(tmp_path, asset_cache, capsys):
+    trimesh.creation.box(extents=(1.0, 2.0, 3.0)).export(tmp_path / "brick.obj")
+    trimesh.creation.cylinder(radius=0.3, height=2.0).export(tmp_path / "rod.ply")
+    (asset_cache / "assets").mkdir(exist_ok=True)
+    before = set((asset_cache / "assets").iterdir())
+    parser = argparse.ArgumentParser()
+    warm_cache.configure(parser)
+    args = parser.parse_args(["--preset", "smoke", "--set", 'scene.asset_sources=["user"]',
+                              "--set", f'scene.user_asset_dirs=["{tmp_path}"]', "--workers", "2"])
+    assert warm_cache.run(args) == 0
+    assert "2 assets ready" in capsys.readouterr().out
+    built = set((asset_cache / "assets").iterdir()) - before
+    assert len(built) == 2 and all((folder / "meta.json").is_file() for folder in built)
