@@ -64,11 +64,12 @@ def test_render_honours_off_centre_principal_point(tmp_path, render_cfg):
 
 
 def test_rendered_frames_are_deterministic(tmp_path, rendered, scene_inputs, render_cfg):
-    """Same inputs twice (in one process, after another scene) => bit-identical arrays."""
+    """Same inputs twice (after other scenes, on 1 thread instead of 2, denoised) => bit-identical arrays."""
     path, _, _ = rendered
     spec, traj = scene_inputs
+    one_thread = dataclasses.replace(render_cfg, render=dataclasses.replace(render_cfg.render, threads=1))
     with h5py.File(tmp_path / "again.h5", "w") as again, h5py.File(path, "r") as first:
-        render_sample(spec, traj, render_cfg, again)
+        render_sample(spec, traj, one_thread, again)
         for name in first["frames"]:
             a, b = first["frames"][name][:], again["frames"][name][:]
             assert a.dtype == b.dtype and np.array_equal(a, b, equal_nan=True), name
