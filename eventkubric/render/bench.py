@@ -16,7 +16,7 @@ import numpy as np
 
 from eventkubric.config import Config, load_config
 
-PRESETS = ("smoke", "preview")
+PRESETS = {"smoke": 2, "preview": 1}  # preset -> repeats of each variant (ABBA order, best time kept)
 
 
 def _scene(cfg: Config):
@@ -46,13 +46,21 @@ def _with_render(cfg: Config, **changes) -> Config:
     return dataclasses.replace(cfg, render=dataclasses.replace(cfg.render, **changes))
 
 
-def _annotation_overhead(preset: str, quick: bool, folder: Path) -> dict:
+def _best(runs: list[dict]) -> dict:
+    """Per-key minimum over repeated runs: the least disturbed measurement on a shared machine."""
+    return {key: min(r[key] for r in runs) if isinstance(runs[0][key], float) else runs[0][key]
+            for key in runs[0]}
+
+
+def _annotation_overhead(preset: str, repeats: int, quick: bool, folder: Path) -> dict:
     cfg = load_config(preset)
     if quick:
         cfg = _with_render(cfg, num_frames=min(cfg.render.num_frames, 4))
     spec, traj = _scene(cfg)
-    beauty, _ = _render(spec, traj, cfg, folder, f"{preset}_beauty", annotations=False)
-    full, _ = _render(spec, traj, cfg, folder, f"{preset}_full", annotations=True)
+    runs = {False: [], True: []}
+    for annotations in (i % 4 in (1, 2) for i in range(2 * repeats)):  # beauty, full, full, beauty, ...
+        runs[annotations].append(_render(spec, traj, cfg, folder, f"{preset}_{annotations}", annotations)[0])
+    beauty, full = _best(runs[False]), _best(runs[True])
     size = f"{spec.camera.width}x{spec.camera.height}"
     return {
         f"{preset}_frames": spec.num_frames,
@@ -94,7 +102,7 @@ def run_benchmark(quick: bool = False) -> dict:
         warm = _with_render(load_config("smoke"), num_frames=2)
         _render(*_scene(warm), warm, folder, "warmup")  # one-off process start-up costs out of the figures
         result = {"quick": quick, "annotation_overhead_target": 1.3}
-        for preset in PRESETS:
-            result.update(_annotation_overhead(preset, quick, folder))
+        for preset, repeats in PRESETS.items():
+            result.update(_annotation_overhead(preset, repeats, quick, folder))
         result.update(_denoise_samples(quick, folder))
     return result
