@@ -21,6 +21,7 @@ from eventkubric.errors import RenderError
 
 DATA_PASSES = ("use_pass_z", "use_pass_normal", "use_pass_vector", "use_pass_object_index")
 GPU_BACKENDS = ("OPTIX", "CUDA")
+BEAUTY_MAX_BOUNCES = 12  # Blender's default light path length
 _LIBC = ctypes.CDLL(None)
 
 
@@ -109,15 +110,19 @@ def _set_data_passes(scene: bpy.types.Scene, enabled: bool) -> None:
         setattr(layer, name, enabled)
 
 
-def use_beauty(scene: bpy.types.Scene, cfg: RenderConfig, bounces: int = 12) -> None:
-    """Many samples, the default Blackman-Harris 1.5 px filter, OpenImageDenoise if asked."""
+def use_beauty(scene: bpy.types.Scene, cfg: RenderConfig) -> None:
+    """Many samples, the default Blackman-Harris 1.5 px filter, OpenImageDenoise if asked.
+
+    Adaptive sampling is off so every pixel gets `cfg.samples`: cost and noise level do not depend on
+    the content, and the 16-vs-64-sample figures mean what they say.
+    """
     cycles = scene.cycles
     cycles.samples = cfg.samples
     cycles.use_adaptive_sampling = False
     cycles.pixel_filter_type = "BLACKMAN_HARRIS"
     cycles.filter_width = 1.5
     cycles.use_denoising = cfg.denoise
-    cycles.max_bounces = bounces
+    cycles.max_bounces = BEAUTY_MAX_BOUNCES
     _set_data_passes(scene, False)
 
 
@@ -136,6 +141,7 @@ def use_data(scene: bpy.types.Scene) -> None:
 def render_to(scene: bpy.types.Scene, path: Path) -> Path:
     """Render the current frame into a multilayer EXR at `path`."""
     scene.render.filepath = str(path)
+    path.unlink(missing_ok=True)  # never mistake the previous frame's file for this one
     try:
         with blender_output_silenced():
             bpy.ops.render.render(write_still=True)
