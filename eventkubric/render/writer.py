@@ -39,7 +39,6 @@ class FrameWriter:
             if group in h5file:
                 raise InputError(f"'{h5file.filename}' already has a '{group}' group; write into a new file")
         T, H, W = spec.num_frames, spec.camera.height, spec.camera.width
-        self.num_frames = T
         frames = h5file.create_group("frames")
         frames.create_dataset("timestamps", data=frame_timestamps(T, spec.fps))
         self.datasets = {name: h5io.frame_dataset(frames, name, T, shape(H, W), dtype, compression_level, fill)
