@@ -1,0 +1,107 @@
+"""`eventkubric bench tracks`: time to compute 2048 tracks for a preview-size and a paper-size sample.
+
+Analytic inputs: closed-form ray-cast scenes (eventkubric.tracks.analytic) written frame by frame into a
+compressed sample file, as the render stage writes them, so the timing includes reading the passes back.
+Real inputs (full run, when the render stage is installed): a hand-made scene rendered by Blender at
+preview size with the preview preset, tracks timed on that file beside its render time. A paper-size
+render (minutes per frame on CPU) is left to the render stage's own benchmark.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import importlib.util
+import os
+import sys
+import tempfile
+import time
+import tracemalloc
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from eventkubric.config import TracksConfig, load_config
+from eventkubric.seeding import stage_rng
+from eventkubric.tracks.analytic import rolling_scene
+from eventkubric.tracks.checks import depth_errors, flow_errors
+from eventkubric.tracks.compute import compute_tracks
+
+SIZES = {"preview": (128, 128, 24), "paper": (512, 512, 96)}
+QUICK_SIZES = {"preview": (64, 64, 12), "paper": (128, 128, 24)}
+NUM_TRACKS = 2048
+
+
+def _time_tracks(path: Path, prefix: str) -> dict:
+    """Seconds, peak numpy memory and agreement with the file's own flow/depth for 2048 tracks."""
+    with h5py.File(path, "r") as h5:
+        tracemalloc.start()
+        start = time.perf_counter()
+        tracks = compute_tracks(h5, TracksConfig(num_tracks=NUM_TRACKS), stage_rng(0, 0, "tracks"))
+        seconds = time.perf_counter() - start
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        flow = flow_errors(tracks, h5["frames/forward_flow"], h5["frames/segmentation"])
+        depth = depth_errors(tracks, h5["frames/depth"], h5["frames/segmentation"])
+        size = "x".join(str(n) for n in h5["frames/depth"].shape[::-1])
+    return {f"{prefix}_size": size, f"{prefix}_num_tracks": tracks.num_tracks,
+            f"{prefix}_seconds": round(seconds, 3), f"{prefix}_peak_mib": round(peak / 2**20, 1),
+            f"{prefix}_visible_fraction": round(float(tracks.visible.mean()), 3),
+            f"{prefix}_flow_median_error_px": float(np.median(flow)),
+            f"{prefix}_depth_within_1pct": round(float(np.mean(depth < 0.01)), 4)}
+
+
+def _analytic(name: str, size: tuple[int, int, int], folder: Path) -> dict:
+    width, height, frames = size
+    path = folder / f"analytic_{name}.h5"
+    with h5py.File(path, "w") as h5:
+        rolling_scene(width, height, frames, camera_move=3.0).write(h5, flow=True)
+    return _time_tracks(path, f"analytic_{name}")
+
+
+@contextlib.contextmanager
+def _stdout_to_stderr():
+    """Blender logs every saved file on the process's stdout; keep stdout for the JSON result."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    os.dup2(2, 1)
+    try:
+        yield
+    finally:
+        sys.stdout.flush()
+        ctypes.CDLL(None).fflush(None)  # C-level buffers (Blender's log) go to stderr too
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+def _render(folder: Path, preset: str, width: int, height: int, frames: int) -> tuple[Path, float]:
+    from eventkubric.render import render_sample
+    from eventkubric.tracks.handmade_scenes import rolling_behind_wall
+
+    spec, traj = rolling_behind_wall(folder, width, height, frames, camera_shift=1.0)
+    path = folder / f"render_{preset}_{width}.h5"
+    with h5py.File(path, "w") as h5, _stdout_to_stderr():
+        timings = render_sample(spec, traj, load_config(preset), h5)
+    return path, float(timings["total_s"])
+
+
+def _real(folder: Path) -> dict:
+    preview = load_config("preview").render
+    path, render_s = _render(folder, "preview", preview.width, preview.height, preview.num_frames)
+    result = _time_tracks(path, "render_preview")
+    result["render_preview_render_seconds"] = round(render_s, 2)
+    result["render_preview_tracks_over_render"] = round(result["render_preview_seconds"] / render_s, 5)
+    return result
+
+
+def run_benchmark(quick: bool = False) -> dict:
+    """Track timings on analytic inputs (both sizes) and, in a full run with Blender, on real renders."""
+    result: dict = {"analytic_inputs": "ray-cast floor, wall, rolling ball, spinning box; compressed HDF5"}
+    with tempfile.TemporaryDirectory(prefix="ek_tracks_bench_") as tmp:
+        folder = Path(tmp)
+        for name, size in (QUICK_SIZES if quick else SIZES).items():
+            result.update(_analytic(name, size, folder))
+        if not quick and importlib.util.find_spec("eventkubric.render.stage") is not None:
+            result.update(_real(folder))
+    return result
