@@ -10,8 +10,12 @@ from __future__ import annotations
 import os
 
 import numpy as np
-import pybullet
-from pybullet_utils.bullet_client import BulletClient
+
+from eventkubric.scene.quiet import silenced_native_output
+
+with silenced_native_output():
+    import pybullet
+    from pybullet_utils.bullet_client import BulletClient
 
 from eventkubric.config import Config, PhysicsConfig
 from eventkubric.errors import AssetError, InputError, SimulationError
@@ -34,7 +38,8 @@ class _World:
     """One PyBullet client with the floor; bodies are added in spec order."""
 
     def __init__(self, cfg: Config, time_step: float):
-        self.client = BulletClient(connection_mode=pybullet.DIRECT)
+        with silenced_native_output():
+            self.client = BulletClient(connection_mode=pybullet.DIRECT)
         self.physics = cfg.physics
         c = self.client
         c.setGravity(0.0, 0.0, cfg.physics.gravity)
