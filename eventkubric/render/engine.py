@@ -8,6 +8,10 @@ surfaces across an edge. Persistent data keeps the synced scene between the two 
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import os
+import sys
 from pathlib import Path
 
 import bpy
@@ -17,6 +21,28 @@ from eventkubric.errors import RenderError
 
 DATA_PASSES = ("use_pass_z", "use_pass_normal", "use_pass_vector", "use_pass_object_index")
 GPU_BACKENDS = ("OPTIX", "CUDA")
+BEAUTY_MAX_BOUNCES = 12  # Blender's default light path length
+_LIBC = ctypes.CDLL(None)
+
+
+@contextlib.contextmanager
+def blender_output_silenced():
+    """Send what Blender prints on file descriptor 1 ('Saved: ...', device probing) to /dev/null.
+
+    Cycles logs two lines per render, hundreds per sample, which would bury progress output; failures
+    still surface as exceptions.
+    """
+    sys.stdout.flush()
+    _LIBC.fflush(None)
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as sink:
+            os.dup2(sink.fileno(), 1)
+            yield
+    finally:
+        _LIBC.fflush(None)  # Blender writes through C stdio, buffered when stdout is not a terminal
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 def select_device(scene: bpy.types.Scene, device: str) -> str:
@@ -49,6 +75,11 @@ def configure_engine(scene: bpy.types.Scene, cfg: RenderConfig, size: tuple[int,
 
     Returns the device used, e.g. 'CPU' or 'GPU (OPTIX)'.
     """
+    with blender_output_silenced():  # choosing the denoiser and devices probes (missing) CUDA/HIP libraries
+        return _configure(scene, cfg, size, seed)
+
+
+def _configure(scene: bpy.types.Scene, cfg: RenderConfig, size: tuple[int, int], seed: int) -> str:
     scene.render.engine = "CYCLES"
     scene.render.resolution_x, scene.render.resolution_y = size
     scene.render.resolution_percentage = 100
@@ -79,15 +110,19 @@ def _set_data_passes(scene: bpy.types.Scene, enabled: bool) -> None:
         setattr(layer, name, enabled)
 
 
-def use_beauty(scene: bpy.types.Scene, cfg: RenderConfig, bounces: int = 12) -> None:
-    """Many samples, the default Blackman-Harris 1.5 px filter, OpenImageDenoise if asked."""
+def use_beauty(scene: bpy.types.Scene, cfg: RenderConfig) -> None:
+    """Many samples, the default Blackman-Harris 1.5 px filter, OpenImageDenoise if asked.
+
+    Adaptive sampling is off so every pixel gets `cfg.samples`: cost and noise level do not depend on
+    the content, and the 16-vs-64-sample figures mean what they say.
+    """
     cycles = scene.cycles
     cycles.samples = cfg.samples
     cycles.use_adaptive_sampling = False
     cycles.pixel_filter_type = "BLACKMAN_HARRIS"
     cycles.filter_width = 1.5
     cycles.use_denoising = cfg.denoise
-    cycles.max_bounces = bounces
+    cycles.max_bounces = BEAUTY_MAX_BOUNCES
     _set_data_passes(scene, False)
 
 
@@ -106,8 +141,10 @@ def use_data(scene: bpy.types.Scene) -> None:
 def render_to(scene: bpy.types.Scene, path: Path) -> Path:
     """Render the current frame into a multilayer EXR at `path`."""
     scene.render.filepath = str(path)
+    path.unlink(missing_ok=True)  # never mistake the previous frame's file for this one
     try:
-        bpy.ops.render.render(write_still=True)
+        with blender_output_silenced():
+            bpy.ops.render.render(write_still=True)
     except RuntimeError as exc:
         raise RenderError(f"Cycles failed on frame {scene.frame_current}: {exc}".splitlines()[0]) from None
     if not path.is_file():
