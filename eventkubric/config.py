@@ -22,30 +22,44 @@ PRESET_DIR = Path(__file__).resolve().parent.parent / "pipelines"
 Range = tuple[float, float]
 IntRange = tuple[int, int]
 Vec3 = tuple[float, float, float]
+DEVICES = ("auto", "cpu", "gpu")
 
 
-def _fail(key: str, message: str) -> typing.NoReturn:
+def fail(key: str, message: str) -> typing.NoReturn:
+    """Raise the one-line error every config check uses: the dotted key, then what to fix."""
     raise ConfigError(f"config key '{key}': {message}")
 
 
-def _check_range(key: str, value: tuple, low: float | None = None, high: float | None = None) -> None:
+def check_range(key: str, value: tuple, low: float | None = None, high: float | None = None) -> None:
     if value[0] > value[1]:
-        _fail(key, f"min {value[0]} > max {value[1]}; write [min, max] with min <= max")
+        fail(key, f"min {value[0]} > max {value[1]}; write [min, max] with min <= max")
     if low is not None and value[0] < low:
-        _fail(key, f"values must be >= {low}, got {value[0]}")
+        fail(key, f"values must be >= {low}, got {value[0]}")
     if high is not None and value[1] > high:
-        _fail(key, f"values must be <= {high}, got {value[1]}")
+        fail(key, f"values must be <= {high}, got {value[1]}")
 
 
-def _check_positive(key: str, value: float) -> None:
+def check_positive(key: str, value: float) -> None:
     if not value > 0:
-        _fail(key, f"must be > 0, got {value}")
+        fail(key, f"must be > 0, got {value}")
+
+
+def check_non_negative(key: str, obj: Any, *names: str) -> None:
+    """Each named field of `obj` must be >= 0 (0 typically disables the feature)."""
+    for name in names:
+        if getattr(obj, name) < 0:
+            fail(f"{key}.{name}", f"must be >= 0, got {getattr(obj, name)}")
+
+
+def check_choice(key: str, value: str, choices: tuple[str, ...]) -> None:
+    if value not in choices:
+        fail(key, f"must be one of {', '.join(repr(c) for c in choices)}; got '{value}'")
 
 
 def _check_box(key: str, low: Vec3, high: Vec3) -> None:
     for axis, (a, b) in enumerate(zip(low, high)):
         if a > b:
-            _fail(key, f"min corner exceeds max corner on axis {'xyz'[axis]} ({a} > {b})")
+            fail(key, f"min corner exceeds max corner on axis {'xyz'[axis]} ({a} > {b})")
 
 
 @dataclass
@@ -64,13 +78,12 @@ class RenderConfig:
 
     def check(self, key: str) -> None:
         for name in ("width", "height", "num_frames", "fps", "samples"):
-            _check_positive(f"{key}.{name}", getattr(self, name))
+            check_positive(f"{key}.{name}", getattr(self, name))
         if self.num_frames < 2:
-            _fail(f"{key}.num_frames", f"need at least 2 frames, got {self.num_frames}")
-        if self.device not in ("auto", "cpu", "gpu"):
-            _fail(f"{key}.device", f"must be 'auto', 'cpu' or 'gpu', got '{self.device}'")
+            fail(f"{key}.num_frames", f"need at least 2 frames, got {self.num_frames}")
+        check_choice(f"{key}.device", self.device, DEVICES)
         if self.threads < 0:
-            _fail(f"{key}.threads", "must be >= 0 (0 uses every core)")
+            fail(f"{key}.threads", "must be >= 0 (0 uses every core)")
 
 
 @dataclass
@@ -88,15 +101,15 @@ class CameraConfig:
     pan_extend: Range = (0.0, 0.5)
 
     def check(self, key: str) -> None:
-        _check_positive(f"{key}.focal_mm", self.focal_mm)
-        _check_positive(f"{key}.sensor_width_mm", self.sensor_width_mm)
-        _check_range(f"{key}.shell_radius", self.shell_radius, low=0.0)
-        _check_positive(f"{key}.shell_radius", self.shell_radius[0])
-        _check_range(f"{key}.pan_extend", self.pan_extend, low=0.0)
+        check_positive(f"{key}.focal_mm", self.focal_mm)
+        check_positive(f"{key}.sensor_width_mm", self.sensor_width_mm)
+        check_range(f"{key}.shell_radius", self.shell_radius, low=0.0)
+        check_positive(f"{key}.shell_radius", self.shell_radius[0])
+        check_range(f"{key}.pan_extend", self.pan_extend, low=0.0)
         if not 0.0 <= self.linear_probability <= 1.0:
-            _fail(f"{key}.linear_probability", f"must be in [0, 1], got {self.linear_probability}")
+            fail(f"{key}.linear_probability", f"must be in [0, 1], got {self.linear_probability}")
         if self.max_linear_move < 0:
-            _fail(f"{key}.max_linear_move", "must be >= 0")
+            fail(f"{key}.max_linear_move", "must be >= 0")
 
 
 @dataclass
@@ -120,28 +133,28 @@ class SceneConfig:
     camera: CameraConfig = field(default_factory=CameraConfig)
 
     def check(self, key: str) -> None:
-        _check_range(f"{key}.static_objects", self.static_objects, low=0)
-        _check_range(f"{key}.dynamic_objects", self.dynamic_objects, low=0)
+        check_range(f"{key}.static_objects", self.static_objects, low=0)
+        check_range(f"{key}.dynamic_objects", self.dynamic_objects, low=0)
         if self.static_objects[1] + self.dynamic_objects[1] == 0:
-            _fail(f"{key}.static_objects", "zero objects in every scene; allow at least one object")
-        _check_range(f"{key}.object_scale", self.object_scale)
-        _check_positive(f"{key}.object_scale", self.object_scale[0])
+            fail(f"{key}.static_objects", "zero objects in every scene; allow at least one object")
+        check_range(f"{key}.object_scale", self.object_scale)
+        check_positive(f"{key}.object_scale", self.object_scale[0])
         _check_box(f"{key}.static_spawn_min", self.static_spawn_min, self.static_spawn_max)
         _check_box(f"{key}.dynamic_spawn_min", self.dynamic_spawn_min, self.dynamic_spawn_max)
         _check_box(f"{key}.dynamic_velocity_min", self.dynamic_velocity_min, self.dynamic_velocity_max)
         known = {"primitives", "pybullet", "user"}
         for source in self.asset_sources:
             if source not in known:
-                _fail(f"{key}.asset_sources", f"unknown source '{source}'; use {sorted(known)}")
+                fail(f"{key}.asset_sources", f"unknown source '{source}'; use {sorted(known)}")
         if not self.asset_sources:
-            _fail(f"{key}.asset_sources", "empty; list at least one of primitives, pybullet, user")
+            fail(f"{key}.asset_sources", "empty; list at least one of primitives, pybullet, user")
         if "user" in self.asset_sources and not self.user_asset_dirs:
-            _fail(f"{key}.user_asset_dirs", "source 'user' needs at least one folder of OBJ/GLB/PLY meshes")
+            fail(f"{key}.user_asset_dirs", "source 'user' needs at least one folder of OBJ/GLB/PLY meshes")
         if self.environment not in ("procedural", "hdri"):
-            _fail(f"{key}.environment", f"must be 'procedural' or 'hdri', got '{self.environment}'")
+            fail(f"{key}.environment", f"must be 'procedural' or 'hdri', got '{self.environment}'")
         if self.environment == "hdri" and not self.hdri_dirs:
-            _fail(f"{key}.hdri_dirs", "environment 'hdri' needs at least one folder of .hdr/.exr files")
-        _check_positive(f"{key}.spawn_tries", self.spawn_tries)
+            fail(f"{key}.hdri_dirs", "environment 'hdri' needs at least one folder of .hdr/.exr files")
+        check_positive(f"{key}.spawn_tries", self.spawn_tries)
         self.camera.check(f"{key}.camera")
 
 
@@ -163,15 +176,15 @@ class PhysicsConfig:
     max_speed: float = 50.0  # m/s; faster means the simulation exploded and the sample is retried
 
     def check(self, key: str) -> None:
-        _check_positive(f"{key}.step_hz", self.step_hz)
-        _check_positive(f"{key}.max_speed", self.max_speed)
+        check_positive(f"{key}.step_hz", self.step_hz)
+        check_positive(f"{key}.max_speed", self.max_speed)
         if self.settle_frames < 0:
-            _fail(f"{key}.settle_frames", "must be >= 0")
+            fail(f"{key}.settle_frames", "must be >= 0")
         if self.settle_max_frames < self.settle_frames:
-            _fail(f"{key}.settle_max_frames", f"must be >= settle_frames ({self.settle_frames}), "
+            fail(f"{key}.settle_max_frames", f"must be >= settle_frames ({self.settle_frames}), "
                   f"got {self.settle_max_frames}")
         if self.rest_speed < 0:
-            _fail(f"{key}.rest_speed", "must be >= 0 (0 settles for exactly settle_frames)")
+            fail(f"{key}.rest_speed", "must be >= 0 (0 settles for exactly settle_frames)")
 
 
 @dataclass
@@ -188,16 +201,15 @@ class UpsampleConfig:
 
     def check(self, key: str) -> None:
         if self.rife_mode not in ("midpoint", "per_frame"):
-            _fail(f"{key}.rife_mode", f"must be 'midpoint' or 'per_frame', got '{self.rife_mode}'")
+            fail(f"{key}.rife_mode", f"must be 'midpoint' or 'per_frame', got '{self.rife_mode}'")
         if self.rife_scale not in (0.25, 0.5, 1.0, 2.0, 4.0):
-            _fail(f"{key}.rife_scale", f"must be one of 0.25, 0.5, 1, 2, 4, got {self.rife_scale}")
+            fail(f"{key}.rife_scale", f"must be one of 0.25, 0.5, 1, 2, 4, got {self.rife_scale}")
         if self.interpolator not in ("rife", "flow", "linear"):
-            _fail(f"{key}.interpolator", f"must be 'rife', 'flow' or 'linear', got '{self.interpolator}'")
-        _check_positive(f"{key}.max_motion_px", self.max_motion_px)
-        _check_positive(f"{key}.max_subframes", self.max_subframes)
-        _check_positive(f"{key}.batch_size", self.batch_size)
-        if self.device not in ("auto", "cpu", "gpu"):
-            _fail(f"{key}.device", f"must be 'auto', 'cpu' or 'gpu', got '{self.device}'")
+            fail(f"{key}.interpolator", f"must be 'rife', 'flow' or 'linear', got '{self.interpolator}'")
+        check_positive(f"{key}.max_motion_px", self.max_motion_px)
+        check_positive(f"{key}.max_subframes", self.max_subframes)
+        check_positive(f"{key}.batch_size", self.batch_size)
+        check_choice(f"{key}.device", self.device, DEVICES)
 
 
 @dataclass
@@ -218,18 +230,15 @@ class EventsConfig:
 
     def check(self, key: str) -> None:
         for name in ("contrast_pos", "contrast_neg"):
-            _check_range(f"{key}.{name}", getattr(self, name))
+            check_range(f"{key}.{name}", getattr(self, name))
             if getattr(self, name)[0] <= 0:
-                _fail(f"{key}.{name}", "contrast thresholds must be > 0")
-        _check_positive(f"{key}.log_eps", self.log_eps)
-        for name in ("refractory_us", "threshold_mismatch_sigma", "leak_rate_hz",
-                     "shot_noise_rate_hz", "lowpass_cutoff_hz"):
-            if getattr(self, name) < 0:
-                _fail(f"{key}.{name}", f"must be >= 0 (0 disables it), got {getattr(self, name)}")
-        if self.device not in ("auto", "cpu", "gpu"):
-            _fail(f"{key}.device", f"must be 'auto', 'cpu' or 'gpu', got '{self.device}'")
+                fail(f"{key}.{name}", "contrast thresholds must be > 0")
+        check_positive(f"{key}.log_eps", self.log_eps)
+        check_non_negative(key, self, "refractory_us", "threshold_mismatch_sigma", "leak_rate_hz",
+                           "shot_noise_rate_hz", "lowpass_cutoff_hz")
+        check_choice(f"{key}.device", self.device, DEVICES)
         if not 0 <= self.compression_level <= 9:
-            _fail(f"{key}.compression_level", f"must be in 0..9, got {self.compression_level}")
+            fail(f"{key}.compression_level", f"must be in 0..9, got {self.compression_level}")
 
 
 @dataclass
@@ -243,14 +252,14 @@ class TracksConfig:
     segment_radius: int = 1
 
     def check(self, key: str) -> None:
-        _check_positive(f"{key}.num_tracks", self.num_tracks)
-        _check_positive(f"{key}.grid_stride", self.grid_stride)
+        check_positive(f"{key}.num_tracks", self.num_tracks)
+        check_positive(f"{key}.grid_stride", self.grid_stride)
         if not 0.0 < self.segment_cap <= 1.0:
-            _fail(f"{key}.segment_cap", f"must be in (0, 1], got {self.segment_cap}")
+            fail(f"{key}.segment_cap", f"must be in (0, 1], got {self.segment_cap}")
         if not 0.0 < self.depth_tolerance <= 1.0:
-            _fail(f"{key}.depth_tolerance", f"must be in (0, 1], got {self.depth_tolerance}")
+            fail(f"{key}.depth_tolerance", f"must be in (0, 1], got {self.depth_tolerance}")
         if self.segment_radius < 0:
-            _fail(f"{key}.segment_radius", "must be >= 0")
+            fail(f"{key}.segment_radius", "must be >= 0")
 
 
 ANNOTATIONS = ("radiance", "depth", "segmentation", "normals", "object_coordinates",
@@ -267,9 +276,9 @@ class OutputConfig:
     def check(self, key: str) -> None:
         for name in self.annotations:
             if name not in ANNOTATIONS:
-                _fail(f"{key}.annotations", f"unknown annotation '{name}'; choose from {list(ANNOTATIONS)}")
+                fail(f"{key}.annotations", f"unknown annotation '{name}'; choose from {list(ANNOTATIONS)}")
         if not 0 <= self.compression_level <= 9:
-            _fail(f"{key}.compression_level", f"must be in 0..9, got {self.compression_level}")
+            fail(f"{key}.compression_level", f"must be in 0..9, got {self.compression_level}")
 
 
 @dataclass
@@ -282,11 +291,11 @@ class DatasetConfig:
 
     def check(self, key: str) -> None:
         if self.seed < 0:
-            _fail(f"{key}.seed", f"must be >= 0, got {self.seed}")
+            fail(f"{key}.seed", f"must be >= 0, got {self.seed}")
         if any(f < 0 for f in self.split_fractions) or abs(sum(self.split_fractions) - 1.0) > 1e-6:
-            _fail(f"{key}.split_fractions", "need three non-negative fractions (train, val, test) summing to 1")
+            fail(f"{key}.split_fractions", "need three non-negative fractions (train, val, test) summing to 1")
         if self.max_retries < 0:
-            _fail(f"{key}.max_retries", "must be >= 0")
+            fail(f"{key}.max_retries", "must be >= 0")
 
 
 @dataclass
@@ -332,28 +341,28 @@ def _coerce(key: str, value: Any, tp: Any) -> Any:
     if origin is tuple:
         args = typing.get_args(tp)
         if not isinstance(value, (list, tuple)) or len(value) != len(args):
-            _fail(key, f"expected {_type_name(tp)}, got {value!r}")
+            fail(key, f"expected {_type_name(tp)}, got {value!r}")
         return tuple(_coerce(key, v, a) for v, a in zip(value, args))
     if origin is list:
         (inner,) = typing.get_args(tp)
         if not isinstance(value, (list, tuple)):
-            _fail(key, f"expected {_type_name(tp)}, got {value!r}")
+            fail(key, f"expected {_type_name(tp)}, got {value!r}")
         return [_coerce(key, v, inner) for v in value]
     if tp is bool:
         if not isinstance(value, bool):
-            _fail(key, f"expected true or false, got {value!r}")
+            fail(key, f"expected true or false, got {value!r}")
         return value
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            _fail(key, f"expected an integer, got {value!r}")
+            fail(key, f"expected an integer, got {value!r}")
         return value
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            _fail(key, f"expected a number, got {value!r}")
+            fail(key, f"expected a number, got {value!r}")
         return float(value)
     if tp is str:
         if not isinstance(value, str):
-            _fail(key, f"expected a string, got {value!r}")
+            fail(key, f"expected a string, got {value!r}")
         return value
     raise TypeError(f"unsupported config field type {tp} at {key}")
 
@@ -365,25 +374,26 @@ def merge_into(obj: Any, data: dict[str, Any], prefix: str = "") -> None:
     for name, value in data.items():
         key = f"{prefix}{name}"
         if name not in names:
-            _fail(key, f"unknown key; valid keys here are {sorted(names)}")
+            fail(key, f"unknown key; valid keys here are {sorted(names)}")
         tp = hints[name]
         current = getattr(obj, name)
         if dataclasses.is_dataclass(current):
             if not isinstance(value, dict):
-                _fail(key, f"expected a table [{key}], got {value!r}")
+                fail(key, f"expected a table [{key}], got {value!r}")
             merge_into(current, value, prefix=f"{key}.")
         else:
             setattr(obj, name, _coerce(key, value, tp))
 
 
-def _read_toml(path: Path) -> dict[str, Any]:
+def read_toml(path: Path, what: str = "config file") -> dict[str, Any]:
+    """Parse a TOML file, turning a missing or malformed file into one-line ConfigErrors."""
     try:
         with open(path, "rb") as handle:
             return tomllib.load(handle)
     except FileNotFoundError:
-        raise ConfigError(f"config file '{path}' does not exist; pass an existing TOML file") from None
+        raise ConfigError(f"{what} '{path}' does not exist; pass an existing TOML file") from None
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"config file '{path}' is not valid TOML: {exc}") from None
+        raise ConfigError(f"{what} '{path}' is not valid TOML: {exc}") from None
 
 
 def preset_names() -> list[str]:
@@ -413,7 +423,9 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     return key.split("."), value
 
 
-def _nest(parts: list[str], value: Any) -> dict[str, Any]:
+def nested_override(text: str) -> dict[str, Any]:
+    """`a.b=value` as the nested mapping {"a": {"b": value}} that `merge_into` applies."""
+    parts, value = parse_override(text)
     out: dict[str, Any] = {parts[-1]: value}
     for part in reversed(parts[:-1]):
         out = {part: out}
@@ -432,10 +444,9 @@ def load_config(preset: str | None = None, config_file: str | Path | None = None
     else:
         source = Path(config_file)
         cfg.name = source.stem
-    merge_into(cfg, _read_toml(source))
+    merge_into(cfg, read_toml(source))
     for text in overrides:
-        parts, value = parse_override(text)
-        merge_into(cfg, _nest(parts, value))
+        merge_into(cfg, nested_override(text))
     cfg.check()
     return cfg
 

@@ -7,24 +7,18 @@ naming the dotted key, exactly as for the pipeline presets.
 from __future__ import annotations
 
 import dataclasses
-import tomllib
-import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from eventkubric.config import PRESET_DIR, merge_into, parse_override
+from eventkubric.config import (PRESET_DIR, check_choice, check_non_negative, check_positive, fail,
+                                merge_into, nested_override, read_toml)
 from eventkubric.errors import ConfigError
-
-
-def _fail(key: str, message: str) -> typing.NoReturn:
-    raise ConfigError(f"config key '{key}': {message}")
 
 
 def _positive(key: str, obj: Any, *names: str) -> None:
     for name in names:
-        if not getattr(obj, name) > 0:
-            _fail(f"{key}.{name}", f"must be > 0, got {getattr(obj, name)}")
+        check_positive(f"{key}.{name}", getattr(obj, name))
 
 
 @dataclass
@@ -52,11 +46,11 @@ class ModelConfig:
                   "num_heads", "num_blocks", "mlp_ratio", "num_virtual_tracks", "displacement_frequencies",
                   "window", "stride", "train_iterations", "eval_iterations")
         if self.corr_radius < 0:
-            _fail(f"{key}.corr_radius", f"must be >= 0, got {self.corr_radius}")
+            fail(f"{key}.corr_radius", f"must be >= 0, got {self.corr_radius}")
         if self.hidden_dim % self.num_heads:
-            _fail(f"{key}.hidden_dim", f"{self.hidden_dim} is not divisible by num_heads={self.num_heads}")
+            fail(f"{key}.hidden_dim", f"{self.hidden_dim} is not divisible by num_heads={self.num_heads}")
         if not self.stride <= self.window:
-            _fail(f"{key}.stride", f"must be <= window ({self.window}) so consecutive windows overlap or touch")
+            fail(f"{key}.stride", f"must be <= window ({self.window}) so consecutive windows overlap or touch")
 
 
 @dataclass
@@ -70,11 +64,9 @@ class LossConfig:
     fa_start_step: int = 0
 
     def check(self, key: str) -> None:
-        for name in ("track_weight", "visibility_weight", "alignment_weight", "fa_start_step"):
-            if getattr(self, name) < 0:
-                _fail(f"{key}.{name}", f"must be >= 0, got {getattr(self, name)}")
+        check_non_negative(key, self, "track_weight", "visibility_weight", "alignment_weight", "fa_start_step")
         if not 0 < self.iteration_gamma <= 1:
-            _fail(f"{key}.iteration_gamma", f"must be in (0, 1], got {self.iteration_gamma}")
+            fail(f"{key}.iteration_gamma", f"must be in (0, 1], got {self.iteration_gamma}")
 
 
 @dataclass
@@ -97,13 +89,12 @@ class TrainConfig:
     def check(self, key: str) -> None:
         _positive(key, self, "steps", "batch_size", "lr", "grad_clip", "checkpoint_every", "log_every")
         if self.weight_decay < 0:
-            _fail(f"{key}.weight_decay", "must be >= 0")
+            fail(f"{key}.weight_decay", "must be >= 0")
         if not 0 < self.pct_start < 1:
-            _fail(f"{key}.pct_start", f"must be in (0, 1), got {self.pct_start}")
+            fail(f"{key}.pct_start", f"must be in (0, 1), got {self.pct_start}")
         if self.seed < 0 or self.num_workers < 0:
-            _fail(f"{key}.seed", "seed and num_workers must be >= 0")
-        if self.device not in ("auto", "cpu", "cuda"):
-            _fail(f"{key}.device", f"must be 'auto', 'cpu' or 'cuda', got '{self.device}'")
+            fail(f"{key}.seed", "seed and num_workers must be >= 0")
+        check_choice(f"{key}.device", self.device, ("auto", "cpu", "cuda"))
 
 
 @dataclass
@@ -115,7 +106,7 @@ class DataConfig:
 
     def check(self, key: str) -> None:
         if not isinstance(self.options, dict):
-            _fail(f"{key}.options", "must be a table of loader keyword arguments")
+            fail(f"{key}.options", "must be a table of loader keyword arguments")
 
 
 @dataclass
@@ -145,7 +136,7 @@ def _merge(cfg: TrackerConfig, data: dict[str, Any]) -> None:
     if options is not None:
         data["data"] = {k: v for k, v in data["data"].items() if k != "options"}
         if not isinstance(options, dict):
-            _fail("data.options", "must be a table of loader keyword arguments")
+            fail("data.options", "must be a table of loader keyword arguments")
         cfg.data.options.update(options)
     merge_into(cfg, data)
 
@@ -164,22 +155,13 @@ def load_tracker_config(name_or_path: str | Path = "train_etap", overrides: list
                         ) -> TrackerConfig:
     """Defaults, then the TOML file, then `key=value` overrides; validated at the end."""
     path = tracker_config_path(name_or_path)
-    try:
-        with open(path, "rb") as handle:
-            data = tomllib.load(handle)
-    except FileNotFoundError:
+    if not path.is_file():
         raise ConfigError(f"tracker config '{path}' does not exist; pass pipelines/train_tiny.toml, "
-                          "pipelines/train_etap.toml or your own TOML file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"tracker config '{path}' is not valid TOML: {exc}") from None
+                          "pipelines/train_etap.toml or your own TOML file")
     cfg = TrackerConfig(name=path.stem)
-    _merge(cfg, data)
+    _merge(cfg, read_toml(path, "tracker config"))
     for text in overrides:
-        parts, value = parse_override(text)
-        nested: dict[str, Any] = {parts[-1]: value}
-        for part in reversed(parts[:-1]):
-            nested = {part: nested}
-        _merge(cfg, nested)
+        _merge(cfg, nested_override(text))
     cfg.check()
     return cfg
 
