@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from eventkubric.scene.camera import look_at
 from eventkubric.scene.spec import (CameraSpec, EnvironmentSpec, MaterialSpec, ObjectSpec, SceneSpec,
                                     Trajectories)
 
@@ -40,19 +41,6 @@ def write_meshes(folder: Path) -> dict[str, str]:
         paths[name] = str(folder / f"{name}.obj")
         mesh.export(paths[name])
     return paths
-
-
-def look_at(eye, target) -> np.ndarray:
-    """Camera-to-world, OpenCV axes (x right, y down, z forward), world z up."""
-    eye = np.asarray(eye, dtype=np.float64)
-    forward = np.asarray(target, dtype=np.float64) - eye
-    forward /= np.linalg.norm(forward)
-    right = np.cross(forward, [0.0, 0.0, 1.0])
-    right /= np.linalg.norm(right)
-    down = np.cross(forward, right)
-    pose = np.eye(4)
-    pose[:3, 0], pose[:3, 1], pose[:3, 2], pose[:3, 3] = right, down, forward, eye
-    return pose
 
 
 def intrinsics(width: int, height: int, focal_mm: float = 35.0, sensor_mm: float = 32.0) -> np.ndarray:

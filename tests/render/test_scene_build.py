@@ -77,7 +77,7 @@ def test_rendered_frames_are_deterministic(tmp_path, rendered, scene_inputs, ren
 
 def _pattern_row(tmp_path, spec, traj, cfg, materials) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Render a row of boxes facing a static camera, one material each, under a sun behind the camera."""
-    from tests.render.handmade import look_at
+    from eventkubric.scene.camera import look_at
 
     box = spec.objects[0]
     rows = traj.object_poses.shape[1]
