@@ -29,7 +29,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
 
 def _run_command(module_name: str, prog: str, argv: list[str]) -> int:
     module = importlib.import_module(module_name)
-    parser = argparse.ArgumentParser(prog=prog, description=(module.__doc__ or "").strip().splitlines()[0])
+    summary = " ".join((module.__doc__ or "").strip().split("\n\n")[0].split())
+    parser = argparse.ArgumentParser(prog=prog, description=summary)
     module.configure(parser)
     args = parser.parse_args(argv)
     return int(module.run(args) or 0)

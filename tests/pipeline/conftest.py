@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import hashlib
-import importlib
 import os
 import subprocess
 import sys
@@ -14,36 +13,6 @@ import hdf5plugin  # noqa: F401
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
-STAGE_FUNCTIONS = {
-    "eventkubric.scene": ("sample_scene", "simulate"),
-    "eventkubric.render": ("render_sample",),
-    "eventkubric.upsample": ("upsample_frames",),
-    "eventkubric.events": ("sample_thresholds", "write_events"),
-    "eventkubric.tracks": ("compute_tracks", "write_tracks"),
-}
-
-
-def missing_stages() -> list[str]:
-    missing = []
-    for module_name, names in STAGE_FUNCTIONS.items():
-        try:
-            module = importlib.import_module(module_name)
-        except ImportError:
-            missing += [f"{module_name}.{n}" for n in names]
-            continue
-        exported = set(getattr(module, "__all__", ())) | set(vars(module))  # no lazy import of Blender here
-        missing += [f"{module_name}.{n}" for n in names if n not in exported]
-    return missing
-
-
-@pytest.fixture(scope="session")
-def stages():
-    """Skip (only) when a stage function the pipeline sequences has not landed on this branch."""
-    missing = missing_stages()
-    if missing:
-        pytest.skip(f"stage functions not on this branch yet: {', '.join(missing)}")
-
-
 # Smaller than smoke for the fault-injection tests, whose cost is mostly process start-up and kill rounds.
 FAST = ["--set", "upsample.interpolator=linear", "--set", "render.width=32", "--set", "render.height=32",
         "--set", "render.num_frames=4", "--set", "render.samples=1", "--set", "tracks.num_tracks=16"]
@@ -86,7 +55,7 @@ def content_hashes(root: Path) -> dict[str, str]:
 
 
 @pytest.fixture(scope="session")
-def smoke_dataset(stages, tmp_path_factory):
+def smoke_dataset(tmp_path_factory):
     """3 smoke samples made by 2 worker processes: shared by the read-only end-to-end checks."""
     root = tmp_path_factory.mktemp("e2e") / "smoke"
     run_gen(root, 3, "--workers", "2")
@@ -94,7 +63,7 @@ def smoke_dataset(stages, tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def gen(stages):
+def gen():
     """The helpers above, as a fixture (test modules cannot import conftest under importlib mode)."""
     from types import SimpleNamespace
 
