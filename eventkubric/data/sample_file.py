@@ -13,6 +13,7 @@ import h5py
 import hdf5plugin  # noqa: F401  (registers the Blosc filter the sample files use)
 import numpy as np
 
+from eventkubric.dataset import h5io
 from eventkubric.errors import SampleError
 
 REQUIRED = ("events/x", "events/y", "events/t", "events/p", "events/ms_to_idx", "frames/timestamps",
@@ -84,15 +85,7 @@ def event_indices(h5: h5py.File, times_us: np.ndarray, side: str) -> np.ndarray:
     """
     ms_to_idx = np.asarray(h5["events/ms_to_idx"][:], dtype=np.int64)
     t = h5["events/t"]
-    total = t.shape[0]
-    out = np.empty(len(times_us), dtype=np.int64)
-    for k, tau in enumerate(np.asarray(times_us, dtype=np.int64)):
-        ms = int(tau // 1000)
-        low = int(ms_to_idx[ms]) if ms < len(ms_to_idx) else (int(ms_to_idx[-1]) if len(ms_to_idx) else 0)
-        high = int(ms_to_idx[ms + 1]) if ms + 1 < len(ms_to_idx) else total
-        low, high = min(low, total), min(max(high, low), total)
-        out[k] = low + np.searchsorted(t[low:high], tau, side=side)
-    return out
+    return np.array([h5io.first_event_index(t, ms_to_idx, int(tau), side) for tau in times_us], dtype=np.int64)
 
 
 def merge_ranges(ranges: list[tuple[int, int]]) -> list[tuple[int, int]]:

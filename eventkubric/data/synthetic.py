@@ -15,19 +15,10 @@ import h5py
 import numpy as np
 
 import eventkubric
+from eventkubric.conventions import EVENT_DTYPE, frame_timestamps
 from eventkubric.dataset import h5io
+from eventkubric.events import EventWriter
 
-EVENT_DTYPE = np.dtype([("x", "<u2"), ("y", "<u2"), ("t", "<i8"), ("p", "i1")])
-
-
-def frame_times(num_frames: int, fps: float) -> np.ndarray:
-    """Contract frame times: frame k at k * 1e6 / fps microseconds."""
-    return np.round(np.arange(num_frames) * 1e6 / fps).astype(np.int64)
-
-
-def ms_to_idx(t: np.ndarray, end_us: int) -> np.ndarray:
-    """DSEC index: entry m is the first event index with t >= m * 1000, for m = 0 .. end_us // 1000 + 1."""
-    return np.searchsorted(t, np.arange(end_us // 1000 + 2) * 1000, side="left").astype(np.uint64)
 
 
 def first_visible_queries(points: np.ndarray, visible: np.ndarray) -> np.ndarray:
@@ -43,7 +34,7 @@ def write_sample_file(path: Path, events: np.ndarray, points: np.ndarray, visibl
     """Write one sample file: events (EVENT_DTYPE, sorted by t), tracks points [N,T,2] / visible [N,T]."""
     path = Path(path)
     num_tracks, num_frames = visible.shape
-    timestamps = frame_times(num_frames, fps)
+    timestamps = frame_timestamps(num_frames, fps)
     tmp = path.with_name(path.name + ".tmp")
     path.parent.mkdir(parents=True, exist_ok=True)
     with h5py.File(tmp, "w") as h5:
@@ -53,13 +44,10 @@ def write_sample_file(path: Path, events: np.ndarray, points: np.ndarray, visibl
             "fps": float(fps), "num_frames": num_frames, "width": width, "height": height,
             "camera_motion": "linear", "contrast_threshold_pos": 0.25, "contrast_threshold_neg": 0.25,
         })
-        group = h5.create_group("events")
-        chunk = int(min(1 << 18, max(1024, len(events))))
-        for name in ("x", "y", "t", "p"):
-            h5io.append(h5io.growing_dataset(group, name, EVENT_DTYPE[name], chunk, compression_level),
-                        np.ascontiguousarray(events[name]))
-        end_us = int(max(timestamps[-1], events["t"][-1] if len(events) else 0))
-        group.create_dataset("ms_to_idx", data=ms_to_idx(np.asarray(events["t"]), end_us))
+        writer = EventWriter(h5, chunk_events=int(min(1 << 18, max(1024, len(events)))),
+                             compression_level=compression_level)
+        writer.append(np.ascontiguousarray(events, dtype=EVENT_DTYPE))
+        writer.close(t_end_us=int(max(timestamps[-1], events["t"][-1] if len(events) else 0)))
         h5.create_dataset("frames/timestamps", data=timestamps)
         tracks = h5.create_group("tracks")
         tracks.create_dataset("points", data=points.astype(np.float32), **h5io.compression(compression_level))
@@ -81,7 +69,7 @@ def write_sample_file(path: Path, events: np.ndarray, points: np.ndarray, visibl
 def random_sample(rng: np.random.Generator, num_events: int, num_tracks: int, *, height: int, width: int,
                   num_frames: int, fps: float = 48.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Uniformly scattered events over the clip and straight-line tracks, for sizing benchmarks."""
-    end_us = int(frame_times(num_frames, fps)[-1])
+    end_us = int(frame_timestamps(num_frames, fps)[-1])
     events = np.empty(num_events, EVENT_DTYPE)
     events["x"] = rng.integers(0, width, num_events)
     events["y"] = rng.integers(0, height, num_events)
@@ -109,7 +97,7 @@ def dot_events(points: np.ndarray, fps: float = 48.0, offset_us: int = 50) -> np
     frame k: independent evidence for the pixel convention, time alignment and the time-inverted twin.
     """
     num_tracks, num_frames, _ = points.shape
-    times = frame_times(num_frames, fps)
+    times = frame_timestamps(num_frames, fps)
     parts = []
     for k in range(num_frames):
         pixel = np.rint(points[:, k]).astype(np.uint16)

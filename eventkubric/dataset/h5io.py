@@ -46,3 +46,20 @@ def append(dataset: h5py.Dataset, values: np.ndarray) -> None:
     start = dataset.shape[0]
     dataset.resize((start + len(values),))
     dataset[start:] = values
+
+
+def first_event_index(t: h5py.Dataset | np.ndarray, ms_to_idx: np.ndarray, time_us: int,
+                      side: str = "left") -> int:
+    """First event index with t >= time_us (side 'left') or t > time_us ('right').
+
+    `ms_to_idx[m]` (DSEC meaning: first index with t >= m*1000) narrows the search to one millisecond of
+    `events/t`, so only those timestamps are read from the file.
+    """
+    total = t.shape[0]
+    if time_us < 0 or total == 0:
+        return 0
+    ms = int(time_us) // 1000
+    low = int(ms_to_idx[min(ms, len(ms_to_idx) - 1)]) if len(ms_to_idx) else 0
+    high = int(ms_to_idx[ms + 1]) if ms + 1 < len(ms_to_idx) else total
+    low, high = min(low, total), min(max(high, low), total)
+    return low + int(np.searchsorted(t[low:high], time_us, side=side))

@@ -12,9 +12,8 @@ from pathlib import Path
 from typing import Any, Iterable
 
 import h5py
-import numpy as np
 
-from eventkubric.dataset import h5io  # noqa: F401  (registers the Blosc filter for readers)
+from eventkubric.dataset import h5io  # also registers the Blosc filter for readers
 from eventkubric.errors import SampleError
 
 SAMPLES_DIR = "samples"
@@ -133,18 +132,5 @@ def publish(packed: str | Path, root: str | Path, index: int) -> Path:
 
 def event_range(h5: h5py.File, start_us: int, stop_us: int) -> tuple[int, int]:
     """Indices [a, b) of the events with start_us <= t < stop_us, reading only a few ms via ms_to_idx."""
-    t = h5["events/t"]
-    ms_to_idx = h5["events/ms_to_idx"]
-    count = t.shape[0]
-
-    def first_at_or_after(time_us: int) -> int:
-        if time_us <= 0:
-            return 0
-        ms = time_us // 1000
-        if ms >= len(ms_to_idx):
-            return count
-        lo = int(ms_to_idx[ms])
-        hi = int(ms_to_idx[ms + 1]) if ms + 1 < len(ms_to_idx) else count
-        return lo + int(np.searchsorted(t[lo:hi], time_us, side="left"))
-
-    return first_at_or_after(start_us), first_at_or_after(stop_us)
+    t, ms_to_idx = h5["events/t"], h5["events/ms_to_idx"][:]
+    return h5io.first_event_index(t, ms_to_idx, start_us), h5io.first_event_index(t, ms_to_idx, stop_us)

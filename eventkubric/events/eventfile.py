@@ -119,14 +119,7 @@ class EventReader:
 
     def index_at(self, t_us: int) -> int:
         """Index of the first event with t >= t_us."""
-        ms = int(t_us) // 1000
-        if ms < 0:
-            return 0
-        if ms >= len(self.ms_to_idx):
-            return len(self)
-        low = int(self.ms_to_idx[ms])
-        high = int(self.ms_to_idx[ms + 1]) if ms + 1 < len(self.ms_to_idx) else len(self)
-        return low + int(np.searchsorted(self._t[low:high], t_us, side="left"))
+        return h5io.first_event_index(self._t, self.ms_to_idx, t_us)
 
     def slice(self, start: int, stop: int) -> np.ndarray:
         """Events [start, stop) by index as a structured array."""

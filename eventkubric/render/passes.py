@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import OpenEXR
 
+from eventkubric.conventions import srgb_encode
 from eventkubric.errors import RenderError
 from eventkubric.render.materials import OBJECT_COORDS_AOV
 
@@ -53,9 +54,7 @@ def ray_lengths(K: np.ndarray, width: int, height: int) -> np.ndarray:
 
 def srgb_from_linear(linear: np.ndarray) -> np.ndarray:
     """8-bit sRGB for viewing: the standard sRGB transfer curve on linear radiance clipped to [0, 1]."""
-    c = np.clip(linear, 0.0, 1.0)
-    encoded = np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1.0 / 2.4) - 0.055)
-    return np.round(encoded * 255.0).astype(np.uint8)
+    return np.round(srgb_encode(linear) * 255.0).astype(np.uint8)
 
 
 def beauty_frame(path: Path) -> dict[str, np.ndarray]:

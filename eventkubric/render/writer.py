@@ -9,6 +9,7 @@ from __future__ import annotations
 import h5py
 import numpy as np
 
+from eventkubric.conventions import frame_timestamps
 from eventkubric.dataset import h5io
 from eventkubric.errors import InputError
 from eventkubric.scene.spec import SceneSpec, Trajectories
@@ -24,11 +25,6 @@ FRAME_LAYOUT = {
     "forward_flow": (lambda h, w: (h, w, 2), np.float32, 0),
     "backward_flow": (lambda h, w: (h, w, 2), np.float32, 0),
 }
-
-
-def frame_timestamps(num_frames: int, fps: float) -> np.ndarray:
-    """Frame k at round(k * 1e6 / fps) microseconds (int64)."""
-    return np.round(np.arange(num_frames) * 1e6 / fps).astype(np.int64)
 
 
 class FrameWriter:

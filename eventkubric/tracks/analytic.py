@@ -13,6 +13,7 @@ import h5py
 import numpy as np
 
 from eventkubric.dataset.h5io import frame_dataset
+from eventkubric.scene.camera import look_at
 from eventkubric.tracks.geometry import pixel_rays, project, world_to_camera
 
 
@@ -28,16 +29,6 @@ def pose(rot: np.ndarray, translation: np.ndarray) -> np.ndarray:
     out[:3, :3] = rot
     out[:3, 3] = translation
     return out
-
-
-def look_at(position: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """Camera-to-world pose (OpenCV axes: x right, y down, z forward) for a world with z up."""
-    forward = np.asarray(target, float) - np.asarray(position, float)
-    forward /= np.linalg.norm(forward)
-    right = np.cross(forward, [0.0, 0.0, 1.0])
-    right /= np.linalg.norm(right)
-    down = np.cross(forward, right)
-    return pose(np.stack([right, down, forward], axis=1), np.asarray(position, float))
 
 
 def intrinsics(width: int, height: int, focal_px: float) -> np.ndarray:

@@ -13,7 +13,8 @@ import numpy as np
 import trimesh
 
 from eventkubric.scene.spec import CameraSpec, EnvironmentSpec, MaterialSpec, ObjectSpec, SceneSpec, Trajectories
-from eventkubric.tracks.analytic import intrinsics, look_at, pose, rotation
+from eventkubric.scene.camera import look_at
+from eventkubric.tracks.analytic import intrinsics, pose, rotation
 
 FOCAL_MM, SENSOR_MM = 35.0, 32.0
 

@@ -16,28 +16,24 @@ import numpy as np
 import torch
 
 from eventkubric.config import UpsampleConfig
+from eventkubric.conventions import srgb_encode
 from eventkubric.errors import InputError
+from eventkubric.events import linear_to_log
 from eventkubric.upsample.interpolators import FramePair, make_interpolator
 from eventkubric.upsample.rife import backward_warp
 from eventkubric.upsample.stream import read_frame, read_timestamps
 
-LUMA = np.array([0.2126, 0.7152, 0.0722], dtype=np.float32)
 LOG_EPS = 1e-3
 
 
-def srgb(radiance: np.ndarray) -> np.ndarray:
-    x = np.clip(radiance, 0.0, 1.0)
-    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
-
-
 def psnr_srgb(estimate: np.ndarray, truth: np.ndarray) -> float:
-    mse = float(np.mean((srgb(estimate) - srgb(truth)) ** 2))
+    mse = float(np.mean((srgb_encode(estimate) - srgb_encode(truth)) ** 2))
     return float("inf") if mse == 0 else -10.0 * np.log10(mse)
 
 
 def log_luminance_mae(estimate: np.ndarray, truth: np.ndarray) -> float:
     def log_lum(x: np.ndarray) -> np.ndarray:
-        return np.log(np.clip(x, 0, None) @ LUMA + LOG_EPS)
+        return linear_to_log(np.clip(x, 0, None), LOG_EPS)
 
     return float(np.mean(np.abs(log_lum(estimate) - log_lum(truth))))
 

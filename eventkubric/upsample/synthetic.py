@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from eventkubric.conventions import frame_timestamps
 from eventkubric.seeding import stage_rng
 
 BACKGROUND_DEPTH = 8.0
@@ -57,5 +58,5 @@ def sliding_square(height: int = 64, width: int = 64, num_frames: int = 5, fps: 
         out["backward_flow"].append(-velocity.astype(np.float32))
         out["depth"].append(np.where(inside, SQUARE_DEPTH, BACKGROUND_DEPTH).astype(np.float32))
     frames = {key: np.stack(value) for key, value in out.items()}
-    frames["timestamps"] = np.round(np.arange(num_frames) * 1e6 / fps).astype(np.int64)
+    frames["timestamps"] = frame_timestamps(num_frames, fps)
     return frames

@@ -6,7 +6,8 @@ import torch
 
 from eventkubric.data import EventKubricDataset
 from eventkubric.data.sampling import tracking_frames
-from eventkubric.data.synthetic import dot_events, dot_tracks, frame_times, random_sample
+from eventkubric.conventions import frame_timestamps
+from eventkubric.data.synthetic import dot_events, dot_tracks, random_sample
 
 NUM_TRACKS = 6
 
@@ -39,7 +40,7 @@ def test_item_keys_shapes_and_dtypes(dot_root):
     for key in ("representations", "tracks", "visibility", "queries", "track_mask"):
         assert item[key].dtype == torch.float32, key
     np.testing.assert_array_equal(item["frames"], [2, 5, 8, 11])
-    np.testing.assert_array_equal(item["timestamps"], frame_times(12, 48.0)[[2, 5, 8, 11]])
+    np.testing.assert_array_equal(item["timestamps"], frame_timestamps(12, 48.0)[[2, 5, 8, 11]])
 
 
 def test_event_and_track_at_the_same_place_overlap(dot_root):

@@ -6,7 +6,8 @@ import pytest
 
 from eventkubric.data import EventKubricDataset
 from eventkubric.data.sample_file import event_indices, merge_ranges
-from eventkubric.data.synthetic import EVENT_DTYPE, dot_events, dot_tracks, write_sample_file
+from eventkubric.conventions import EVENT_DTYPE
+from eventkubric.data.synthetic import dot_events, dot_tracks, write_sample_file
 from eventkubric.errors import ConfigError, DatasetError, SampleError
 
 

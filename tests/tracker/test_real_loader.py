@@ -8,7 +8,8 @@ import pytest
 
 from eventkubric import cli
 from eventkubric.data import EventKubricDataset
-from eventkubric.data.synthetic import EVENT_DTYPE, frame_times, write_sample_file
+from eventkubric.conventions import EVENT_DTYPE, frame_timestamps
+from eventkubric.data.synthetic import write_sample_file
 from eventkubric.events import simulate_events
 from eventkubric.seeding import stage_rng
 from eventkubric.tracker.checkpoint import load_checkpoint
@@ -34,7 +35,7 @@ def _write_blob_sample(path, index):
     events = np.empty(len(raw), EVENT_DTYPE)
     for name in ("x", "y", "t", "p"):
         events[name] = raw[name]
-    assert np.array_equal(times[::SUBSTEPS], frame_times(FRAMES, FPS)) and len(events) > 1000
+    assert np.array_equal(times[::SUBSTEPS], frame_timestamps(FRAMES, FPS)) and len(events) > 1000
     write_sample_file(path, events, tracks.transpose(1, 0, 2), visible.T, height=SIZE, width=SIZE,
                       fps=FPS, index=index)
 

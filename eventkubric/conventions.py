@@ -1,0 +1,22 @@
+"""Definitions of the data contract that several stages share: the event record, frame times, sRGB.
+
+Kept in one dependency-free module so the renderer, the event stage, the loader and the test-data writers
+cannot drift apart (DESIGN.md, "Conventions" and "The sample file").
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+EVENT_DTYPE = np.dtype([("x", "<u2"), ("y", "<u2"), ("t", "<i8"), ("p", "i1")])
+
+
+def frame_timestamps(num_frames: int, fps: float) -> np.ndarray:
+    """Frame k at round(k * 1e6 / fps) microseconds from the sample start (int64)."""
+    return np.round(np.arange(num_frames) * 1e6 / fps).astype(np.int64)
+
+
+def srgb_encode(linear: np.ndarray) -> np.ndarray:
+    """The sRGB transfer curve on linear radiance clipped to [0, 1]; float in [0, 1]."""
+    c = np.clip(linear, 0.0, 1.0)
+    return np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1.0 / 2.4) - 0.055)
