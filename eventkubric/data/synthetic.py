@@ -8,13 +8,13 @@ the renderer. Written under a temporary name and renamed, like real samples.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import h5py
 import numpy as np
 
 import eventkubric
+from eventkubric.atomic import atomic_path
 from eventkubric.conventions import EVENT_DTYPE, frame_timestamps
 from eventkubric.dataset import h5io
 from eventkubric.events import EventWriter
@@ -35,9 +35,7 @@ def write_sample_file(path: Path, events: np.ndarray, points: np.ndarray, visibl
     path = Path(path)
     num_tracks, num_frames = visible.shape
     timestamps = frame_timestamps(num_frames, fps)
-    tmp = path.with_name(path.name + ".tmp")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with h5py.File(tmp, "w") as h5:
+    with atomic_path(path) as tmp, h5py.File(tmp, "w") as h5:
         h5.attrs.update({
             "format_version": h5io.FORMAT_VERSION, "eventkubric_version": eventkubric.__version__,
             "index": index, "seed": seed, "split": split, "config": json.dumps({"synthetic": True}),
@@ -62,7 +60,6 @@ def write_sample_file(path: Path, events: np.ndarray, points: np.ndarray, visibl
         h5.create_dataset("objects/poses", shape=(0, num_frames, 4, 4), dtype=np.float64)
         h5.create_dataset("objects/is_dynamic", shape=(0,), dtype=bool)
         h5.create_dataset("objects/scale", shape=(0,), dtype=np.float32)
-    os.replace(tmp, path)
     return path
 
 

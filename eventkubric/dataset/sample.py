@@ -13,6 +13,7 @@ from typing import Any, Iterable
 
 import h5py
 
+from eventkubric.atomic import atomic_path
 from eventkubric.dataset import h5io  # also registers the Blosc filter for readers
 from eventkubric.errors import SampleError
 
@@ -69,13 +70,8 @@ def open_sample(path: str | Path) -> h5py.File:
 
 def write_text_atomic(path: str | Path, text: str) -> None:
     """Write a small text file so readers see either the old or the new content, never a mix."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "w") as handle:
-        handle.write(text)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
 
 
 def write_json_atomic(path: str | Path, data: Any) -> None:

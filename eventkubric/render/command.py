@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import time
 from pathlib import Path
 
+from eventkubric.atomic import atomic_path
 from eventkubric.config import add_config_arguments, config_from_args
 from eventkubric.errors import ConfigError, DatasetError
 
@@ -43,14 +43,10 @@ def run(args: argparse.Namespace) -> int:
     traj = simulate(spec, cfg)
     simulated = time.perf_counter() - started
     out.mkdir(parents=True, exist_ok=True)
-    final, partial = out / SAMPLE_NAME, out / f".{SAMPLE_NAME}.partial"
-    try:
-        with h5py.File(partial, "w") as h5file:
-            h5file.attrs.update({"seed": seed, "index": 0, "config": cfg.to_json()})
-            timings = render_sample(spec, traj, cfg, h5file, preview_dir=out / "previews")
-        os.replace(partial, final)
-    finally:
-        partial.unlink(missing_ok=True)
+    final = out / SAMPLE_NAME
+    with atomic_path(final) as partial, h5py.File(partial, "w") as h5file:
+        h5file.attrs.update({"seed": seed, "index": 0, "config": cfg.to_json()})
+        timings = render_sample(spec, traj, cfg, h5file, preview_dir=out / "previews")
     timings["scene_and_simulate_s"] = simulated
     print(f"wrote {final} ({spec.num_frames} frames of {spec.camera.width}x{spec.camera.height}, "
           f"{len(spec.objects)} objects, {spec.camera.motion} camera) and previews in {out / 'previews'}")
