@@ -1,7 +1,7 @@
 """Definitions of the data contract that several stages share: the event record, frame times, sRGB.
 
 Kept in one dependency-free module so the renderer, the event stage, the loader and the test-data writers
-cannot drift apart (DESIGN.md, "Conventions" and "The sample file").
+cannot drift apart (docs/design.md, "Conventions" and "The sample file").
 """
 
 from __future__ import annotations

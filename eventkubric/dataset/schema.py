@@ -1,4 +1,4 @@
-"""The sample-file contract of DESIGN.md as data, so the validator and writers share one definition.
+"""The sample-file contract of docs/design.md as data, so the validator and writers share one definition.
 
 Shapes use symbols: T frames, H height, W width, E events, M milliseconds, N tracks, K objects.
 """

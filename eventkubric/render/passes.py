@@ -1,6 +1,6 @@
 """Decode Cycles' multilayer EXRs into the contract's per-frame arrays.
 
-Conversions (measured for bpy 5.0.1, see DESIGN.md): `Depth.Z` is planar depth along the optical axis
+Conversions (measured for bpy 5.0.1, see docs/render.md): `Depth.Z` is planar depth along the optical axis
 (background 1e10), turned into Euclidean distance to the camera centre (inf for no surface); `Vector` holds
 motion to the previous frame in (X, Y) and to the next in (Z, W) with Blender's y-up sign, giving
 backward flow (X, -Y) and forward flow (-Z, W) in pixels with y down.
