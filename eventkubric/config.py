@@ -127,6 +127,7 @@ class SceneConfig:
     dynamic_velocity_max: Vec3 = (4.0, 4.0, 0.0)
     asset_sources: list[str] = field(default_factory=lambda: ["primitives", "pybullet"])
     user_asset_dirs: list[str] = field(default_factory=list)
+    asset_textures: bool = True  # render assets with their own textures/colours (else procedural for all)
     environment: str = "procedural"  # procedural | hdri
     hdri_dirs: list[str] = field(default_factory=list)
     spawn_tries: int = 100

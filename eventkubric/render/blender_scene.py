@@ -18,6 +18,7 @@ from bpy_extras import anim_utils
 
 from eventkubric.errors import AssetError, InputError
 from eventkubric.render.materials import OBJECT_COORDS_AOV, build_backdrop_emission, build_material
+from eventkubric.render.surfaces import add_corner_data, build_surface_material, read_surface
 from eventkubric.scene.spec import EnvironmentSpec, ObjectSpec, SceneSpec, Trajectories
 
 BLENDER_FRAME_OF_ROW = 1  # Blender frame = trajectory row + 1 = render frame + 2
@@ -43,14 +44,17 @@ def reset() -> bpy.types.Scene:
     return bpy.context.scene
 
 
-def load_mesh(path: str, name: str) -> bpy.types.Mesh:
-    """Read a mesh file with trimesh into a Blender mesh, smooth-shaded with sharp edges kept sharp."""
+def load_mesh(path: str, name: str, surface: tuple[dict, np.ndarray, str] | None = None) -> bpy.types.Mesh:
+    """Read a mesh file with trimesh into a Blender mesh, smooth-shaded with sharp edges kept sharp.
+
+    `surface` (description, per-corner array, its path) adds the asset's UVs or colours per face corner.
+    """
     if not Path(path).is_file():
         raise AssetError(f"mesh file '{path}' does not exist; regenerate the asset cache or fix the path")
     try:
         loaded = trimesh.load(path, force="mesh", process=False)
         # rebuild from positions only: vertices split at UV/normal seams are merged, so smooth shading
-        # has no seams (materials use object-space coordinates, never UVs)
+        # has no seams (UVs, where an asset has them, are per face corner and need no split vertices)
         mesh = trimesh.Trimesh(vertices=loaded.vertices, faces=loaded.faces, process=True)
         vertices = np.asarray(mesh.vertices, dtype=np.float64)
         faces = np.asarray(mesh.faces, dtype=np.int64)
@@ -60,6 +64,8 @@ def load_mesh(path: str, name: str) -> bpy.types.Mesh:
         raise AssetError(f"mesh file '{path}' has no faces or non-finite vertices; replace the file")
     data = bpy.data.meshes.new(name)
     data.from_pydata(vertices.tolist(), [], faces.tolist())
+    if surface is not None:
+        add_corner_data(data, *surface)
     data.validate()
     data.polygons.foreach_set("use_smooth", np.ones(len(data.polygons), dtype=bool))
     data.set_sharp_from_angle(angle=SHARP_EDGE_ANGLE)
@@ -96,10 +102,18 @@ def _pose_channels(poses: np.ndarray) -> dict[str, np.ndarray]:
 
 
 def add_object(spec: ObjectSpec, poses: np.ndarray, collection: bpy.types.Collection) -> bpy.types.Object:
-    """One rigid object: mesh, material (with object-coordinate AOV), segmentation id, keyframed pose."""
+    """One rigid object: mesh, material (with object-coordinate AOV), segmentation id, keyframed pose.
+
+    The material is the asset's own surface when the spec names one, else the procedural `spec.material`.
+    """
     name = f"object_{spec.index:03d}"
-    obj = bpy.data.objects.new(name, load_mesh(spec.mesh_path, name))
-    obj.data.materials.append(build_material(spec.material, name, object_coordinates=True))
+    if spec.surface_path:
+        meta, corners = read_surface(spec.surface_path)
+        obj = bpy.data.objects.new(name, load_mesh(spec.mesh_path, name, (meta, corners, spec.surface_path)))
+        obj.data.materials.append(build_surface_material(spec.surface_path, meta, name))
+    else:
+        obj = bpy.data.objects.new(name, load_mesh(spec.mesh_path, name))
+        obj.data.materials.append(build_material(spec.material, name, object_coordinates=True))
     obj.pass_index = spec.index
     obj.rotation_mode = "QUATERNION"
     obj.scale = (spec.scale,) * 3

@@ -100,11 +100,16 @@ def build_material(spec: MaterialSpec, name: str, object_coordinates: bool) -> b
     bsdf.inputs["IOR"].default_value = spec.ior
 
     if object_coordinates:
-        coords = nodes.new("ShaderNodeTexCoord")
-        aov = nodes.new("ShaderNodeOutputAOV")
-        aov.aov_name = OBJECT_COORDS_AOV
-        links.new(coords.outputs["Generated"], aov.inputs["Color"])
+        add_object_coordinates(nodes, links)
     return material
+
+
+def add_object_coordinates(nodes, links) -> None:
+    """Write the bounding-box position ("Generated" coordinates) into the `objcoord` AOV."""
+    coords = nodes.new("ShaderNodeTexCoord")
+    aov = nodes.new("ShaderNodeOutputAOV")
+    aov.aov_name = OBJECT_COORDS_AOV
+    links.new(coords.outputs["Generated"], aov.inputs["Color"])
 
 
 def build_backdrop_emission(image: bpy.types.Image, rotation: float, name: str) -> bpy.types.Material:

@@ -24,8 +24,9 @@ from eventkubric.scene.cache import cache_dir
 from eventkubric.scene.catalog import AssetRef, load_catalog
 from eventkubric.scene.collision import build_collision, hull_points
 from eventkubric.scene.primitives import generate
+from eventkubric.scene.surface import SURFACE_FILE, extract_surface, referenced_files, write_surface
 
-PREPARE_VERSION = 1  # bump when normalisation or collision building changes, to invalidate caches
+PREPARE_VERSION = 2  # bump when normalisation, collision or surface building changes, to invalidate caches
 
 
 @dataclass(frozen=True)
@@ -40,13 +41,16 @@ class PreparedAsset:
     inertia_diagonal: tuple[float, float, float]  # per kg, at longest side 1, mesh axes
     hull_vertices: np.ndarray  # [N, 3] convex-hull vertices, for bounding boxes under rotation
     collision_method: str
+    surface_path: str | None = None  # the asset's own texture/colours (surface.json), None: procedural
 
 
 def _load_mesh_file(path: str) -> trimesh.Trimesh:
     if not os.path.isfile(path):
         raise AssetError(f"asset file '{path}' does not exist; check the path or the asset folder")
     try:
-        loaded = trimesh.load(path, force="mesh", process=True)
+        # textures may live in a sibling folder (Google Scanned Objects: ../materials/textures/)
+        resolver = trimesh.resolvers.FilePathResolver(path, allow_anywhere=True)
+        loaded = trimesh.load(path, force="mesh", process=True, resolver=resolver)
     except Exception as exc:  # trimesh raises many kinds for malformed files
         raise AssetError(f"asset file '{path}' is not a readable mesh ({type(exc).__name__}: {exc}); "
                          "replace or remove it") from None
@@ -55,20 +59,40 @@ def _load_mesh_file(path: str) -> trimesh.Trimesh:
     return loaded
 
 
-def _clean(mesh: trimesh.Trimesh, name: str) -> trimesh.Trimesh:
-    """Merge duplicate vertices, drop degenerate faces, close small holes and orient faces outwards."""
+def _corner_order(before: np.ndarray, after: np.ndarray) -> np.ndarray:
+    """Per face, which old corner each new corner is (repairs may flip a face's winding, never reorder)."""
+    order = np.argmax(after[:, :, None] == before[:, None, :], axis=2)
+    if not np.array_equal(np.take_along_axis(before, order, axis=1), after):
+        raise AssetError("mesh repair reordered faces; per-corner texture data cannot follow")  # a bug
+    return order
+
+
+def _clean(mesh: trimesh.Trimesh, name: str,
+           corners: np.ndarray | None = None) -> tuple[trimesh.Trimesh, np.ndarray | None]:
+    """Merge duplicate vertices, drop degenerate faces, close small holes and orient faces outwards.
+
+    `corners` ([F, 3, C] per-corner attributes of `mesh.faces`) follow every change of the faces; faces
+    added to close holes get zeros.
+    """
     if not np.all(np.isfinite(mesh.vertices)):
         raise AssetError(f"asset '{name}' has non-finite vertex coordinates; fix or remove the file")
     mesh = trimesh.Trimesh(vertices=mesh.vertices, faces=mesh.faces, process=True)  # no UV seams
     mesh.merge_vertices()
-    mesh.update_faces(mesh.nondegenerate_faces())
+    keep = mesh.nondegenerate_faces()
+    mesh.update_faces(keep)
     mesh.remove_unreferenced_vertices()
     if len(mesh.faces) == 0 or np.min(mesh.extents) <= 0.0:
         raise AssetError(f"asset '{name}' is flat or empty after cleaning; a solid mesh is needed")
     if not mesh.is_watertight:
         trimesh.repair.fill_holes(mesh)
+    before = mesh.faces.copy()
     trimesh.repair.fix_normals(mesh)
-    return mesh
+    if corners is None:
+        return mesh, None
+    corners = corners[keep]
+    corners = np.concatenate([corners, np.zeros((len(before) - len(corners),) + corners.shape[1:], corners.dtype)])
+    order = _corner_order(before, np.asarray(mesh.faces))
+    return mesh, np.take_along_axis(corners, order[:, :, None], axis=1)
 
 
 def _normalised(mesh: trimesh.Trimesh) -> tuple[trimesh.Trimesh, trimesh.Trimesh, bool]:
@@ -90,7 +114,8 @@ def _source_key(ref: AssetRef, catalog: dict) -> str:
         settings["primitive"] = [ref.generator, catalog["primitives"][ref.generator]]
     else:
         try:
-            digest.update(Path(ref.path).read_bytes())
+            for path in [Path(ref.path), *referenced_files(ref.path)]:
+                digest.update(path.read_bytes())
         except FileNotFoundError:
             raise AssetError(f"asset file '{ref.path}' does not exist; "
                              "check the path or the asset folder") from None
@@ -106,7 +131,9 @@ def _build(ref: AssetRef, catalog: dict, folder: Path) -> None:
         raw = generate(ref.generator, catalog["primitives"][ref.generator])
     else:
         raw = _load_mesh_file(ref.path)
-    mesh, solid, watertight = _normalised(_clean(raw, name))
+    surface = None if ref.generator else extract_surface(raw, ref.path)
+    cleaned, corners = _clean(raw, name, None if surface is None else surface.corners)
+    mesh, solid, watertight = _normalised(cleaned)
     inertia = np.diag(solid.moment_inertia) / solid.volume  # trimesh uses density 1: per unit mass
     folder.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=folder.parent))
@@ -118,6 +145,9 @@ def _build(ref: AssetRef, catalog: dict, folder: Path) -> None:
         meta = {"asset_id": ref.asset_id, "source": name, "volume": float(solid.volume),
                 "watertight": watertight, "inertia_diagonal": inertia.tolist(),
                 "hull_vertices": hull_points(mesh).tolist(), "collision": collision}
+        if surface is not None:
+            surface.corners = corners
+            write_surface(surface, staging)
         (staging / "meta.json").write_text(json.dumps(meta))
         try:
             os.rename(staging, folder)
@@ -135,7 +165,8 @@ def _load_prepared(folder: Path, asset_id: str) -> PreparedAsset:
                          collision_path=str(folder / "collision.obj"), volume=meta["volume"],
                          watertight=meta["watertight"], inertia_diagonal=tuple(meta["inertia_diagonal"]),
                          hull_vertices=np.asarray(meta["hull_vertices"], dtype=np.float64),
-                         collision_method=meta["collision"]["method"])
+                         collision_method=meta["collision"]["method"],
+                         surface_path=str(folder / SURFACE_FILE) if (folder / SURFACE_FILE).is_file() else None)
 
 
 def prepare_asset(ref: AssetRef | str | os.PathLike) -> PreparedAsset:

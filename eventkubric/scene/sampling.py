@@ -51,7 +51,7 @@ def _sample_object(rng: np.random.Generator, cfg: Config, pool, index: int, is_d
     return ObjectSpec(index=index, asset_id=asset.asset_id, mesh_path=asset.mesh_path,
                       collision_path=asset.collision_path, scale=scale, mass=mass, is_dynamic=is_dynamic,
                       material=material, position=position, rotation=rotation, velocity=velocity,
-                      inertia_diagonal=inertia)
+                      inertia_diagonal=inertia, surface_path=asset.surface_path if scene.asset_textures else None)
 
 
 def sample_scene(cfg: Config, seed: int, index: int) -> SceneSpec:

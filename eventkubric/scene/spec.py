@@ -56,6 +56,9 @@ class ObjectSpec:
     # inertia tensor diagonal (kg m^2) about the centre of mass in mesh axes at this scale (off-diagonal
     # terms dropped); None: the physics engine estimates it from the bounding box
     inertia_diagonal: tuple[float, float, float] | None = None
+    # the asset's own texture or vertex colours (surface.json beside the prepared mesh); None: `material`
+    # is rendered. Physics always uses `material`'s friction, restitution and density.
+    surface_path: str | None = None
 
 
 @dataclass
