@@ -153,8 +153,6 @@ class SceneConfig:
             fail(f"{key}.user_asset_dirs", "source 'user' needs at least one folder of OBJ/GLB/PLY meshes")
         if self.environment not in ("procedural", "hdri"):
             fail(f"{key}.environment", f"must be 'procedural' or 'hdri', got '{self.environment}'")
-        if self.environment == "hdri" and not self.hdri_dirs:
-            fail(f"{key}.hdri_dirs", "environment 'hdri' needs at least one folder of .hdr/.exr files")
         check_positive(f"{key}.spawn_tries", self.spawn_tries)
         self.camera.check(f"{key}.camera")
 

@@ -17,7 +17,8 @@ import trimesh
 from bpy_extras import anim_utils
 
 from eventkubric.errors import AssetError, InputError
-from eventkubric.render.materials import OBJECT_COORDS_AOV, build_backdrop_emission, build_material
+from eventkubric.render.materials import (OBJECT_COORDS_AOV, build_backdrop_emission, build_material,
+                                          build_projected_floor)
 from eventkubric.render.surfaces import add_corner_data, build_surface_material, read_surface
 from eventkubric.scene.spec import EnvironmentSpec, ObjectSpec, SceneSpec, Trajectories
 
@@ -199,20 +200,25 @@ def _load_hdri(path: str | None) -> bpy.types.Image:
 def add_environment(scene: bpy.types.Scene, env: EnvironmentSpec, collection) -> None:
     """Floor and dome (hidden from shadow and diffuse rays so sky light reaches the scene) and the lighting.
 
-    Procedural: a sky texture plus a sun lamp. HDRI: the image lights the world and is shown on the dome,
-    so every camera ray hits geometry and depth/flow are defined for the backdrop too.
+    Procedural: a sky texture plus a sun lamp. HDRI: the image lights the world and is shown on the dome
+    (so every camera ray hits geometry and depth/flow are defined for the backdrop too) and, projected from
+    `floor_projection_height`, on the diffuse floor.
     """
     if env.kind not in ("procedural", "hdri"):
         raise InputError(f"environment kind '{env.kind}' is unknown; use 'procedural' or 'hdri'")
     radius = env.dome_radius
-    floor_material = build_material(env.floor_material, "floor", object_coordinates=False)
+    image = _load_hdri(env.hdri_path) if env.kind == "hdri" else None
+    if image is not None:
+        floor_material = build_projected_floor(image, env.hdri_rotation, env.floor_projection_height,
+                                               env.floor_material, "floor")
+    else:
+        floor_material = build_material(env.floor_material, "floor", object_coordinates=False)
     angles = np.linspace(0.0, 2 * math.pi, 96, endpoint=False)
     rim = np.stack([np.cos(angles), np.sin(angles), np.zeros_like(angles)], -1) * radius
     _backdrop_object("floor", np.vstack([[0.0, 0.0, 0.0], rim]),
                      [(0, 1 + s, 1 + (s + 1) % 96) for s in range(96)], floor_material, collection)
-    if env.kind == "hdri":
+    if image is not None:
         nodes, links, background = _world_background(scene, env.sky_strength)
-        image = _load_hdri(env.hdri_path)
         texture = nodes.new("ShaderNodeTexEnvironment")
         texture.image = image
         coords = nodes.new("ShaderNodeTexCoord")
@@ -222,7 +228,7 @@ def add_environment(scene: bpy.types.Scene, env: EnvironmentSpec, collection) ->
         links.new(coords.outputs["Generated"], mapping.inputs["Vector"])
         links.new(mapping.outputs["Vector"], texture.inputs["Vector"])
         links.new(texture.outputs["Color"], background.inputs["Color"])
-        dome_material = build_backdrop_emission(image, env.hdri_rotation, "dome")
+        dome_material = build_backdrop_emission(image, env.hdri_rotation, env.sky_strength, "dome")
     else:
         nodes, links, background = _world_background(scene, env.sky_strength * SKY_SCALE)
         sky = nodes.new("ShaderNodeTexSky")

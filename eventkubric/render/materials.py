@@ -112,8 +112,30 @@ def add_object_coordinates(nodes, links) -> None:
     links.new(coords.outputs["Generated"], aov.inputs["Color"])
 
 
-def build_backdrop_emission(image: bpy.types.Image, rotation: float, name: str) -> bpy.types.Material:
-    """Dome material showing an HDRI by direction from the dome centre, so the backdrop has depth/flow."""
+def _hdri_by_direction(nodes, links, image: bpy.types.Image, rotation: float, height: float):
+    """The HDRI colour in the direction from (0, 0, height) to the shaded point, rotated about z as the world.
+
+    A point mapping rotates, then translates; the z rotation leaves (0, 0, height) in place, so this is
+    the world's rotation of the direction from that centre.
+    """
+    coords = nodes.new("ShaderNodeTexCoord")
+    mapping = nodes.new("ShaderNodeMapping")
+    mapping.vector_type = "POINT"
+    mapping.inputs["Rotation"].default_value = (0.0, 0.0, rotation)
+    mapping.inputs["Location"].default_value = (0.0, 0.0, -height)
+    env = nodes.new("ShaderNodeTexEnvironment")
+    env.image = image
+    links.new(coords.outputs["Object"], mapping.inputs["Vector"])
+    links.new(mapping.outputs["Vector"], env.inputs["Vector"])
+    return env.outputs["Color"]
+
+
+def build_backdrop_emission(image: bpy.types.Image, rotation: float, strength: float,
+                            name: str) -> bpy.types.Material:
+    """Dome material showing an HDRI by direction from the dome centre, so the backdrop has depth/flow.
+
+    `strength` is the world's, so the dome looks as bright as the light the HDRI casts.
+    """
     material = bpy.data.materials.new(name)
     tree = material.node_tree
     nodes, links = tree.nodes, tree.links
@@ -121,15 +143,34 @@ def build_backdrop_emission(image: bpy.types.Image, rotation: float, name: str) 
         if node.bl_idname != "ShaderNodeOutputMaterial":
             nodes.remove(node)
     output = next(iter(nodes))
-    coords = nodes.new("ShaderNodeTexCoord")
-    mapping = nodes.new("ShaderNodeMapping")
-    mapping.vector_type = "VECTOR"
-    mapping.inputs["Rotation"].default_value = (0.0, 0.0, rotation)
-    env = nodes.new("ShaderNodeTexEnvironment")
-    env.image = image
     emission = nodes.new("ShaderNodeEmission")
-    links.new(coords.outputs["Object"], mapping.inputs["Vector"])
-    links.new(mapping.outputs["Vector"], env.inputs["Vector"])
-    links.new(env.outputs["Color"], emission.inputs["Color"])
+    emission.inputs["Strength"].default_value = strength
+    links.new(_hdri_by_direction(nodes, links, image, rotation, 0.0), emission.inputs["Color"])
     links.new(emission.outputs["Emission"], output.inputs["Surface"])
+    return material
+
+
+def build_projected_floor(image: bpy.types.Image, rotation: float, height: float, spec: MaterialSpec,
+                          name: str) -> bpy.types.Material:
+    """A diffuse floor whose albedo is the HDRI's ground seen from `height` above the origin.
+
+    Diffuse rather than emissive, so objects cast shadows on it and it is lit by the same HDRI. HDR
+    radiance becomes an albedo in [0, 1) through c / (1 + c): ground radiance is mostly below 1, so its
+    contrast is kept while bright spots (a sun reflected in water) cannot exceed white.
+    """
+    material = bpy.data.materials.new(name)
+    nodes, links = material.node_tree.nodes, material.node_tree.links
+    bsdf = next(n for n in nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
+    colour = _hdri_by_direction(nodes, links, image, rotation, height)
+    plus_one = nodes.new("ShaderNodeVectorMath")
+    plus_one.operation = "ADD"
+    plus_one.inputs[1].default_value = (1.0, 1.0, 1.0)
+    ratio = nodes.new("ShaderNodeVectorMath")
+    ratio.operation = "DIVIDE"
+    links.new(colour, plus_one.inputs[0])
+    links.new(colour, ratio.inputs[0])
+    links.new(plus_one.outputs["Vector"], ratio.inputs[1])
+    links.new(ratio.outputs["Vector"], bsdf.inputs["Base Color"])
+    bsdf.inputs["Roughness"].default_value = spec.roughness
+    bsdf.inputs["IOR"].default_value = spec.ior
     return material

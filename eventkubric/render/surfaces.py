@@ -16,7 +16,6 @@ import numpy as np
 
 from eventkubric.errors import AssetError
 from eventkubric.render.materials import add_object_coordinates
-from eventkubric.scene.surface import CORNERS_FILE
 
 UV_LAYER = "UVMap"
 COLOR_LAYER = "Col"
@@ -27,8 +26,8 @@ def read_surface(surface_path: str) -> tuple[dict, np.ndarray]:
     folder = Path(surface_path).parent
     try:
         meta = json.loads(Path(surface_path).read_text())
-        corners = np.load(folder / CORNERS_FILE)
-    except (OSError, ValueError) as exc:
+        corners = np.load(folder / meta["corners"])
+    except (OSError, ValueError, KeyError) as exc:
         raise AssetError(f"asset surface '{surface_path}' cannot be read ({type(exc).__name__}); "
                          "delete the asset cache folder to rebuild it") from None
     return meta, corners

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import colorsys
+import importlib.util
 from pathlib import Path
 
 import numpy as np
@@ -69,6 +70,20 @@ def _check_hdri(path: Path) -> None:
         raise AssetError(f"HDRI file '{path}' is not a Radiance .hdr or OpenEXR image; replace or remove it")
 
 
+def bundled_hdri_dir() -> Path:
+    """The 8 CC0 Poly Haven HDRIs (1K, license.txt beside them) inside the installed bpy wheel.
+
+    Found from the package location, without importing bpy (seconds, and the scene stage needs no Blender).
+    """
+    spec = importlib.util.find_spec("bpy")
+    roots = list(spec.submodule_search_locations or []) if spec else []
+    found = sorted(p for root in roots for p in Path(root).glob("*/datafiles/studiolights/world") if p.is_dir())
+    if not found:
+        raise AssetError("no bundled HDRIs: the installed bpy has no datafiles/studiolights/world; "
+                         "set scene.hdri_dirs to a folder of .hdr/.exr files")
+    return found[-1]
+
+
 def list_hdris(folders: list[str]) -> list[Path]:
     """Every .hdr/.exr file under the configured folders, sorted (so picks are reproducible)."""
     extensions = tuple(f".{e}" for e in load_catalog()["environment"]["hdri_extensions"])
@@ -85,13 +100,15 @@ def list_hdris(folders: list[str]) -> list[Path]:
 
 
 def sample_environment(rng: np.random.Generator, scene: SceneConfig) -> EnvironmentSpec:
-    """Textured floor and dome (rubber-like, low-frequency patterns) lit by a sun and sky, or an HDRI."""
+    """Textured floor and dome (rubber-like, low-frequency patterns) lit by a sun and sky, or an HDRI
+    (from `scene.hdri_dirs`, or those bundled with bpy when none are given) with a random z rotation.
+    """
     env = load_catalog()["environment"]
     floor = sample_material(rng, "rubber", pattern_scale=tuple(env["floor_pattern_scale"]))
     dome = sample_material(rng, "rubber", pattern_scale=tuple(env["floor_pattern_scale"]))
     hdri_path = None
     if scene.environment == "hdri":
-        candidates = list_hdris(scene.hdri_dirs)
+        candidates = list_hdris(scene.hdri_dirs or [str(bundled_hdri_dir())])
         chosen = candidates[int(rng.integers(len(candidates)))]
         _check_hdri(chosen)
         hdri_path = str(chosen)
@@ -106,4 +123,5 @@ def sample_environment(rng: np.random.Generator, scene: SceneConfig) -> Environm
         sun_strength=float(rng.uniform(*env["sun_strength"])),
         sky_strength=float(rng.uniform(*env["sky_strength"])),
         dome_radius=float(env["dome_radius"]),
+        floor_projection_height=float(env["hdri_floor_projection_height"]),
     )

@@ -78,7 +78,7 @@ class CameraSpec:
 
 @dataclass
 class EnvironmentSpec:
-    """Lighting and background: a textured floor and dome under a procedural sky, or a user HDRI."""
+    """Lighting and background: a textured floor and dome under a procedural sky, or an HDRI."""
 
     kind: str  # "procedural" | "hdri"
     floor_material: MaterialSpec
@@ -90,6 +90,9 @@ class EnvironmentSpec:
     sun_strength: float = 3.0
     sky_strength: float = 1.0
     dome_radius: float = 40.0
+    # HDRI only: the floor shows the HDRI's lower half as seen from this height above the origin (a
+    # ground projection; the HDRI was shot from about a person's eye height, so ground detail keeps its size)
+    floor_projection_height: float = 1.7
 
 
 @dataclass
