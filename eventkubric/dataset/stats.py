@@ -1,6 +1,7 @@
 """Dataset statistics: events per sample, event rate over time, track visibility, objects per scene.
 
-Printed as a summary and saved as PNG plots (matplotlib, no display needed).
+Printed as a summary and saved as PNG plots (matplotlib, no display needed), with a contact sheet of
+the first samples (`eventkubric.dataset.contact_sheet`).
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from eventkubric.dataset.contact_sheet import write_contact_sheet
 from eventkubric.dataset.sample import list_samples, open_sample
 from eventkubric.errors import DatasetError
 
@@ -92,6 +94,8 @@ def plot(stats: list[SampleStats], out: Path) -> list[Path]:
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("dataset", help="dataset folder made by eventkubric-gen")
     parser.add_argument("--out", default=None, help="folder for the PNG plots (default DATASET/stats)")
+    parser.add_argument("--sheet-samples", type=int, default=8,
+                        help="samples on the contact sheet (contact_sheet.png; 0: none)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -99,8 +103,14 @@ def run(args: argparse.Namespace) -> int:
     paths = list(list_samples(root).values())
     if not paths:
         raise DatasetError(f"no sample files under '{root}/samples'; generate some with eventkubric-gen")
+    if args.sheet_samples < 0:
+        raise DatasetError("--sheet-samples must be >= 0")
     stats = [sample_stats(p) for p in paths]
     print(summary(stats))
-    for path in plot(stats, Path(args.out) if args.out else root / "stats"):
+    out = Path(args.out) if args.out else root / "stats"
+    for path in plot(stats, out):
         print(f"wrote {path}")
+    if args.sheet_samples:
+        height, width = write_contact_sheet(paths[:args.sheet_samples], out / "contact_sheet.png")
+        print(f"wrote {out / 'contact_sheet.png'} ({min(len(paths), args.sheet_samples)} samples, {width}x{height})")
     return 0

@@ -56,9 +56,29 @@ def test_stats_prints_and_plots(synthetic_dataset, tmp_path, capsys):
     # Tracks 0-3 always visible; track 4 (background at column 18, row 10) is covered at frames 4 and 5.
     assert f"track visibility ratio       mean {(4 * 6 + 4) / 30:.3f}" in out
     pngs = sorted(p.name for p in (tmp_path / "plots").iterdir())
-    assert pngs == ["event_rate.png", "events_per_sample.png", "object_counts.png", "visibility_ratio.png"]
+    assert pngs == ["contact_sheet.png", "event_rate.png", "events_per_sample.png", "object_counts.png",
+                    "visibility_ratio.png"]
     image = imageio.imread(tmp_path / "plots" / "event_rate.png")
     assert image.ndim == 3 and image.shape[0] > 100
+
+
+def test_stats_contact_sheet_shows_rgb_events_and_tracks(synthetic_dataset, tmp_path):
+    from eventkubric.dataset.contact_sheet import CELL_PX, COLUMNS
+
+    assert main(["stats", str(synthetic_dataset), "--out", str(tmp_path), "--sheet-samples", "3"]) == 0
+    sheet = imageio.imread(tmp_path / "contact_sheet.png")[..., :3].astype(int)
+    scale = CELL_PX // 24  # synthetic samples are 24 x 32
+    cell_h, cell_w = 24 * scale, 2 * 32 * scale  # RGB | events
+    assert sheet.shape == (2 * cell_h, COLUMNS * cell_w, 3)  # 3 samples, 2 per row, one blank cell
+    rgb, events = sheet[:cell_h, :cell_w // 2], sheet[:cell_h, cell_w // 2:cell_w]
+    square = rgb[int((11 + 0.5) * scale), int((4 + 0.5) * scale)]
+    assert abs(square[0] - 230) < 20 and abs(square[2] - 10) < 20, square
+    red = (events[..., 0] > 200) & (events[..., 2] < 100)
+    blue = (events[..., 2] > 200) & (events[..., 0] < 100)
+    assert red.sum() > 100 and blue.sum() > 100
+    others = ~red & ~blue & (events.max(axis=-1) > 60)  # track dots and paths in other hues
+    assert others.sum() > 20
+    assert sheet[cell_h:, cell_w:].max() == 0  # the blank cell
 
 
 def test_stats_of_an_empty_folder_is_refused(tmp_path, capsys):
