@@ -1,8 +1,9 @@
 """A contact sheet of a dataset: per sample its first RGB frame beside its first events (red +, blue -)
 with a few tracks drawn over them, so the variety of scenes and the quality of the labels show at a glance.
 
-Cells are laid out COLUMNS to a row; each cell is [RGB frame 0 | events of frames 0..k with the tracks'
-paths over the same frames, dot at frame k], k = min(EVENT_FRAMES, T - 1), upscaled to about CELL_PX.
+Cells are laid out COLUMNS to a row; each cell is [RGB frame 0 | the events between frames 0 and 1 with
+the tracks' paths over frames 0..k, dot at frame k], k = min(TRACK_FRAMES, T - 1), upscaled to about
+CELL_PX. One frame interval of events keeps edges readable; several accumulate into a blur.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from eventkubric.dataset.sample import open_sample
 
 COLUMNS = 2
 CELL_PX = 128  # the shorter image side after integer upscaling (at least 1x)
-EVENT_FRAMES = 4
+TRACK_FRAMES = 4
 TRACKS = 12
 
 
@@ -26,8 +27,8 @@ def _cell(path: Path, scale: int) -> np.ndarray:
     with open_sample(path) as h5:
         height, width = int(h5.attrs["height"]), int(h5.attrs["width"])
         stamps = h5["frames/timestamps"][:]
-        last = min(EVENT_FRAMES, len(stamps) - 1)
-        events = event_image(h5, int(stamps[0]), int(stamps[last]), height, width)
+        last = min(TRACK_FRAMES, len(stamps) - 1)
+        events = event_image(h5, int(stamps[0]), int(stamps[1]), height, width)
         count = h5["tracks/points"].shape[0]
         chosen = np.unique(np.linspace(0, count - 1, min(TRACKS, count)).astype(int)) if count else []
         points = h5["tracks/points"][:][chosen]
