@@ -169,7 +169,7 @@ def write_surface(surface: Surface, folder: Path) -> None:
         mode = "RGB" if name != "base_color" or image.mode not in ("RGBA", "LA") else "RGBA"
         image.convert(mode).save(folder / f"{name}.png")
         images[name] = f"{name}.png"
-    meta = {"kind": surface.kind, "corners": CORNERS_FILE, "images": images, "base_color_factor": list(surface.base_color_factor),
-            "roughness": surface.roughness, "metallic": surface.metallic,
+    meta = {"kind": surface.kind, "corners": CORNERS_FILE, "images": images,
+            "base_color_factor": list(surface.base_color_factor), "roughness": surface.roughness, "metallic": surface.metallic,
             "roughness_channel": surface.roughness_channel}
     (folder / SURFACE_FILE).write_text(json.dumps(meta))
