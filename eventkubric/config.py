@@ -127,6 +127,7 @@ class SceneConfig:
     dynamic_velocity_max: Vec3 = (4.0, 4.0, 0.0)
     asset_sources: list[str] = field(default_factory=lambda: ["primitives", "pybullet"])
     user_asset_dirs: list[str] = field(default_factory=list)
+    asset_textures: bool = True  # render assets with their own textures/colours (else procedural for all)
     environment: str = "procedural"  # procedural | hdri
     hdri_dirs: list[str] = field(default_factory=list)
     spawn_tries: int = 100
@@ -152,8 +153,6 @@ class SceneConfig:
             fail(f"{key}.user_asset_dirs", "source 'user' needs at least one folder of OBJ/GLB/PLY meshes")
         if self.environment not in ("procedural", "hdri"):
             fail(f"{key}.environment", f"must be 'procedural' or 'hdri', got '{self.environment}'")
-        if self.environment == "hdri" and not self.hdri_dirs:
-            fail(f"{key}.hdri_dirs", "environment 'hdri' needs at least one folder of .hdr/.exr files")
         check_positive(f"{key}.spawn_tries", self.spawn_tries)
         self.camera.check(f"{key}.camera")
 

@@ -56,6 +56,9 @@ class ObjectSpec:
     # inertia tensor diagonal (kg m^2) about the centre of mass in mesh axes at this scale (off-diagonal
     # terms dropped); None: the physics engine estimates it from the bounding box
     inertia_diagonal: tuple[float, float, float] | None = None
+    # the asset's own texture or vertex colours (surface.json beside the prepared mesh); None: `material`
+    # is rendered. Physics always uses `material`'s friction, restitution and density.
+    surface_path: str | None = None
 
 
 @dataclass
@@ -75,7 +78,7 @@ class CameraSpec:
 
 @dataclass
 class EnvironmentSpec:
-    """Lighting and background: a textured floor and dome under a procedural sky, or a user HDRI."""
+    """Lighting and background: a textured floor and dome under a procedural sky, or an HDRI."""
 
     kind: str  # "procedural" | "hdri"
     floor_material: MaterialSpec
@@ -87,6 +90,9 @@ class EnvironmentSpec:
     sun_strength: float = 3.0
     sky_strength: float = 1.0
     dome_radius: float = 40.0
+    # HDRI only: the floor shows the HDRI's lower half as seen from this height above the origin (a
+    # ground projection; the HDRI was shot from about a person's eye height, so ground detail keeps its size)
+    floor_projection_height: float = 1.7
 
 
 @dataclass
