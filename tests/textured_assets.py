@@ -1,5 +1,5 @@
-"""Small textured asset files written by the tests themselves: OBJ+MTL+PNG in the Google Scanned Objects
-layout, a GLB with an embedded image, a PLY with vertex colours.
+"""Small textured asset files written by the tests themselves: OBJ+MTL+PNG (colour and normal map) in the
+Google Scanned Objects layout, a GLB with an embedded image, a PLY with vertex colours.
 
 Every asset is a box whose six faces each carry the whole texture, a high-contrast pattern, so a render
 with the texture differs clearly from one with a procedural material.
@@ -23,6 +23,14 @@ def stripes(size: int = 32) -> Image.Image:
     for k, colour in enumerate(STRIPE_COLOURS):
         pixels[:, k * size // 4:(k + 1) * size // 4] = colour
     return Image.fromarray(pixels)
+
+
+def bumps(size: int = 32) -> Image.Image:
+    """A tangent-space normal map of diagonal ridges, strong enough to turn the shading normals."""
+    phase = np.add.outer(np.arange(size), np.arange(size)) * (2 * np.pi / 8)
+    tilt = 0.6 * np.sin(phase)
+    normal = np.stack([tilt, tilt, np.sqrt(1 - 2 * tilt ** 2)], axis=-1)
+    return Image.fromarray(np.round((normal + 1) * 127.5).astype(np.uint8))
 
 
 def uv_box() -> trimesh.Trimesh:
@@ -60,9 +68,11 @@ def write_gso_object(root: Path, name: str = "striped_box", texture: bool = True
     meshes.mkdir(parents=True, exist_ok=True)
     textures.mkdir(parents=True, exist_ok=True)
     (meshes / "model.obj").write_text(_obj_text(uv_box(), "model.mtl"))
-    (meshes / "model.mtl").write_text("newmtl textured\nKd 1 1 1\nmap_Kd ../materials/textures/texture.png\n")
+    (meshes / "model.mtl").write_text("newmtl textured\nKd 1 1 1\nmap_Kd ../materials/textures/texture.png\n"
+                                      "norm ../materials/textures/normal.png\n")
     if texture:
         stripes().save(textures / "texture.png")
+        bumps().save(textures / "normal.png")
     return meshes / "model.obj"
 
 

@@ -110,6 +110,15 @@ def _set_data_passes(scene: bpy.types.Scene, enabled: bool) -> None:
         setattr(layer, name, enabled)
 
 
+def _set_normal_maps(strength: float) -> None:
+    """Normal maps shade the beauty render only: the data render sees the geometric normals, so the
+    `normals` pass and the tracks' facing-away test are the same with and without an asset's textures."""
+    for material in bpy.data.materials:
+        for node in material.node_tree.nodes if material.node_tree else ():
+            if node.bl_idname == "ShaderNodeNormalMap" and node.inputs["Strength"].default_value != strength:
+                node.inputs["Strength"].default_value = strength
+
+
 def use_beauty(scene: bpy.types.Scene, cfg: RenderConfig) -> None:
     """Many samples, the default Blackman-Harris 1.5 px filter, OpenImageDenoise if asked.
 
@@ -124,6 +133,7 @@ def use_beauty(scene: bpy.types.Scene, cfg: RenderConfig) -> None:
     cycles.use_denoising = cfg.denoise
     cycles.max_bounces = BEAUTY_MAX_BOUNCES
     _set_data_passes(scene, False)
+    _set_normal_maps(1.0)
 
 
 def use_data(scene: bpy.types.Scene) -> None:
@@ -136,6 +146,7 @@ def use_data(scene: bpy.types.Scene) -> None:
     cycles.use_denoising = False
     cycles.max_bounces = 0
     _set_data_passes(scene, True)
+    _set_normal_maps(0.0)
 
 
 def render_to(scene: bpy.types.Scene, path: Path) -> Path:

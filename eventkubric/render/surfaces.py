@@ -3,7 +3,8 @@
 The per-corner UVs or colours become a face-corner attribute of the Blender mesh, so the mesh keeps the
 merged vertices (and smooth shading) it has without a texture: only the material differs, never the
 geometry, and depth, flow, segmentation and object coordinates are the same with or without textures.
-Normal maps (where an asset has one) do change the shading normals and hence `frames/normals`.
+Normal maps (where an asset has one) shade the beauty render only: the data render turns them off, so
+`frames/normals` holds the geometric normals and the tracks do not depend on textures.
 """
 
 from __future__ import annotations

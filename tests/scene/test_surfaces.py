@@ -27,10 +27,11 @@ def _faces(asset) -> int:
     return len(trimesh.load(asset.mesh_path, force="mesh", process=False).faces)
 
 
-def test_gso_layout_obj_keeps_its_texture_and_uvs(tmp_path):
+def test_gso_layout_obj_keeps_its_texture_normal_map_and_uvs(tmp_path):
     asset = prepare_asset(write_gso_object(tmp_path))
     meta, uv = _surface(asset)
-    assert meta["kind"] == "texture" and meta["images"] == {"base_color": "base_color.png"}
+    assert meta["kind"] == "texture"
+    assert meta["images"] == {"base_color": "base_color.png", "normal": "normal.png"}
     assert uv.shape == (_faces(asset), 3, 2) and uv.min() >= 0.0 and uv.max() <= 1.0
     texture = np.asarray(Image.open(Path(asset.surface_path).parent / "base_color.png"))
     assert tuple(texture[0, 0]) == STRIPE_COLOURS[0]
