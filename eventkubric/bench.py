@@ -17,6 +17,7 @@ STAGES = {
     "events": "eventkubric.events.bench",
     "tracks": "eventkubric.tracks.bench",
     "gen": "eventkubric.pipeline_bench",
+    "determinism": "eventkubric.determinism_bench",
     "loader": "eventkubric.data.bench",
     "tracker": "eventkubric.tracker.bench",
 }

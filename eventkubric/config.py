@@ -198,6 +198,7 @@ class UpsampleConfig:
     batch_size: int = 4
     rife_scale: float = 1.0  # RIFE flow-pyramid scale: 1 as trained, 2 finer (small images), 0.5 coarser
     rife_mode: str = "midpoint"  # midpoint: one network pass per interval | per_frame: one per frame
+    threads: int = 1  # torch threads of the interpolator, fixed: its output depends on the count
 
     def check(self, key: str) -> None:
         if self.rife_mode not in ("midpoint", "per_frame"):
@@ -209,6 +210,7 @@ class UpsampleConfig:
         check_positive(f"{key}.max_motion_px", self.max_motion_px)
         check_positive(f"{key}.max_subframes", self.max_subframes)
         check_positive(f"{key}.batch_size", self.batch_size)
+        check_positive(f"{key}.threads", self.threads)
         check_choice(f"{key}.device", self.device, DEVICES)
 
 

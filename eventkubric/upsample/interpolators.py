@@ -36,6 +36,7 @@ from eventkubric.errors import ConfigError
 from eventkubric.upsample.radiometry import LogToneMap
 from eventkubric.upsample.rife import RIFE, Estimate, backward_warp
 from eventkubric.upsample.splat import DEPTH_TOLERANCE, forward_splat
+from eventkubric.upsample.threads import FixedThreads
 
 
 @dataclass
@@ -185,6 +186,7 @@ INTERPOLATORS = {"rife": RifeInterpolator, "flow": FlowInterpolator, "linear": L
 
 
 def make_interpolator(name: str, cfg: UpsampleConfig) -> Interpolator:
+    """Interpolator `name`, run on `cfg.threads` torch threads (see `threads`: bytes follow the config)."""
     if name not in INTERPOLATORS:
         raise ConfigError(f"unknown interpolator '{name}'; choose one of {sorted(INTERPOLATORS)}")
-    return INTERPOLATORS[name](cfg)
+    return FixedThreads(INTERPOLATORS[name](cfg), cfg.threads)
