@@ -42,14 +42,18 @@ def run_cli(*argv: str) -> subprocess.CompletedProcess:
 
 
 def content_hashes(root: Path) -> dict[str, str]:
-    """SHA-256 of each sample's events and tracks (what 'the same sample' means for training)."""
+    """SHA-256 of every array of each sample (events, tracks, frames, camera, objects); attributes such as
+    the timings are left out."""
     out = {}
     for path in sorted((root / "samples").glob("sample_*.h5")):
         digest = hashlib.sha256()
         with h5py.File(path, "r") as h5:
-            for key in ("events/x", "events/y", "events/t", "events/p", "tracks/points", "tracks/visible",
-                        "tracks/queries"):
-                digest.update(h5[key][:].tobytes())
+            names: list[str] = []
+            h5.visititems(lambda name, item: names.append(name) if isinstance(item, h5py.Dataset) else None)
+            for name in sorted(names):
+                data = h5[name][()]
+                digest.update(name.encode() + (repr(data.tolist()).encode() if data.dtype == object
+                                               else data.tobytes()))
         out[path.name] = digest.hexdigest()
     return out
 
