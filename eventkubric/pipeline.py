@@ -19,6 +19,7 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
+from eventkubric.atomic import remove_stale_partials
 from eventkubric.backends import import_ray, run_pool, run_ray, run_serial
 from eventkubric.config import Config, add_config_arguments, config_from_args
 from eventkubric.dataset.manifest import identity, read_manifest, split_of, write_manifest
@@ -153,8 +154,7 @@ def prepare_folder(plan: Plan) -> None:
     for name in (SAMPLES_DIR, WORK_DIR, SPLITS_DIR):
         (root / name).mkdir(parents=True, exist_ok=True)
     for folder in (root, root / SPLITS_DIR, root / FAILED_DIR):
-        for stale in folder.glob(".*.tmp"):
-            stale.unlink(missing_ok=True)
+        remove_stale_partials(folder)
     write_manifest(root, plan.cfg, plan.num_samples, status="running")
 
 

@@ -19,6 +19,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from eventkubric.atomic import partial_path, remove_stale_partials
 from eventkubric.dataset.manifest import SPLITS, read_split
 from eventkubric.dataset.sample import SAMPLES_DIR, open_sample, write_json_atomic
 from eventkubric.errors import DatasetError
@@ -76,7 +77,7 @@ def write_events(h5: h5py.File, folder: Path, scale: float, per_file: int) -> in
 
 def export_sample(source: Path, folder: Path, map_time: bool, per_file: int) -> dict:
     """Write one sample folder (into a temporary name, renamed when complete)."""
-    tmp = folder.with_name(folder.name + ".tmp")
+    tmp = partial_path(folder)
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
     with open_sample(source) as h5:
@@ -119,7 +120,9 @@ def run(args: argparse.Namespace) -> int:
         raise DatasetError(f"--events-per-file must be >= 1, got {args.events_per_file}")
     lists = {split: read_split(root, split) for split in args.splits}
     unusable = 0
+    remove_stale_partials(out)
     for split, names in lists.items():
+        remove_stale_partials(out / split)
         for name in names:
             folder = out / split / Path(name).stem
             meta = export_sample(root / SAMPLES_DIR / name, folder, args.map_time, args.events_per_file)

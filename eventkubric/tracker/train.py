@@ -17,6 +17,7 @@ from torch.nn.parallel import DistributedDataParallel
 from torch.utils.data import DataLoader, Dataset
 from tqdm import tqdm
 
+from eventkubric.atomic import remove_stale_partials
 from eventkubric.errors import ConfigError, InputError
 from eventkubric.tracker import distributed
 from eventkubric.tracker.checkpoint import load_checkpoint, restore_rng, rng_state, save_checkpoint
@@ -104,6 +105,7 @@ def train(cfg: TrackerConfig, dataset: Dataset, run_dir: str | Path, stop_after:
     model = DistributedDataParallel(objective) if ctx.world_size > 1 else objective
     if ctx.is_main:
         run_dir.mkdir(parents=True, exist_ok=True)
+        remove_stale_partials(run_dir / "checkpoints")  # what a killed run was writing
         (run_dir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2, sort_keys=True) + "\n")
         log = RunLog(run_dir / "losses.csv", step)
     sampler = ResumableSampler(len(dataset), cfg.train.seed, ctx.rank, ctx.world_size)

@@ -9,6 +9,7 @@ import numpy as np
 
 from eventkubric.cli import main
 from eventkubric.dataset.sample import sample_path
+from tests.killed_writer import killed_write
 
 
 def _load_like_etap(folder):
@@ -78,3 +79,13 @@ def test_export_of_a_folder_without_splits_is_refused(tmp_path, capsys):
     assert main(["export-etap", str(tmp_path), str(tmp_path / "out")]) == 2
     assert "split file" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_export_removes_what_a_killed_export_left(synthetic_dataset, tmp_path):
+    out = tmp_path / "etap"
+    assert main(["export-etap", str(synthetic_dataset), str(out)]) == 0
+    before = sorted(str(p.relative_to(out)) for p in out.rglob("*"))
+    leftovers = [killed_write(out / "train" / "sample_000000", kind="folder"), killed_write(out / "export.json")]
+    assert main(["export-etap", str(synthetic_dataset), str(out)]) == 0
+    assert not any(p.exists() for p in leftovers)
+    assert sorted(str(p.relative_to(out)) for p in out.rglob("*")) == before

@@ -8,6 +8,7 @@ import os
 import h5py
 import numpy as np
 
+from eventkubric.atomic import partial_path
 from eventkubric.dataset.checks import check_sample
 from eventkubric.dataset.sample import event_range, list_samples, pack, publish, sample_index, sample_path
 
@@ -40,7 +41,7 @@ def test_publish_is_a_rename_into_samples(synthetic_sample, tmp_path):
     final = publish(synthetic_sample, root, 12)
     assert final == sample_path(root, 12) and os.stat(final).st_ino == inode
     assert not synthetic_sample.exists()
-    (root / "samples" / ".sample_000013.h5.tmp").write_text("partial")
+    partial_path(sample_path(root, 13)).write_text("partial")
     assert list(list_samples(root)) == [12] and sample_index("sample_000012.h5") == 12
 
 

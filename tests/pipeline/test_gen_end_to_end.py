@@ -15,6 +15,8 @@ import h5py
 import numpy as np
 import pytest
 
+from tests.killed_writer import killed_write
+
 STAGES = ("scene", "simulate", "render", "upsample", "events", "tracks", "pack")
 
 
@@ -79,10 +81,18 @@ def test_kill_at_random_moments_then_resume(gen, tmp_path):
             assert path.name.startswith("sample_") and path.suffix == ".h5"
             with h5py.File(path, "r") as h5:  # anything under a final name is complete
                 assert "tracks/points" in h5 and "timings" in h5.attrs
+    # and, whatever moments the kills hit, a manifest and a split file killed mid-write
+    leftovers = [killed_write(out / "dataset.json"), killed_write(out / "splits" / "train.txt")]
     gen.run(out, 3, "--workers", "2", *gen.fast)
     result = gen.cli("validate", str(out))
     assert result.returncode == 0 and "PASS: 3/3" in result.stdout, result.stdout
-    assert len(list((out / "samples").iterdir())) == 3 and not (out / "work").exists()
+    assert not any(path.exists() for path in leftovers)
+    left = sorted(str(p.relative_to(out)) for p in out.rglob("*"))
+    assert left == ["dataset.json", "gen.log", "samples", *(f"samples/sample_00000{i}.h5" for i in range(3)),
+                    "splits", "splits/test.txt", "splits/train.txt", "splits/val.txt", "stages.log"], left
+    straight = tmp_path / "straight"
+    gen.run(straight, 3, *gen.fast)  # uninterrupted, one worker
+    assert gen.hashes(out) == gen.hashes(straight)
 
 
 def _worker_pids(parent: int) -> list[int]:

@@ -11,6 +11,7 @@ from eventkubric.tracker.evaluate import evaluate
 from eventkubric.tracker.model import ETAPTracker
 from eventkubric.tracker.synthetic import MovingBlobsDataset
 from eventkubric.tracker.train import read_log, train
+from tests.killed_writer import killed_write
 
 
 def test_tiny_model_overfits_one_sample_and_beats_zero_motion(tiny_config, tmp_path):
@@ -41,7 +42,10 @@ def test_resumed_run_continues_with_the_same_losses(tiny_config, tmp_path):
     train(cfg, data, tmp_path / "straight", progress=False)
     train(cfg, data, tmp_path / "resumed", stop_after=3, progress=False)
     assert load_checkpoint(tmp_path / "resumed" / "checkpoints" / "last.pt")["step"] == 3
+    leftover = killed_write(tmp_path / "resumed" / "checkpoints" / "last.pt")  # a run killed mid-save
     train(cfg, data, tmp_path / "resumed", progress=False)
+    assert not leftover.exists() and [p.name for p in (tmp_path / "resumed" / "checkpoints").iterdir()] == [
+        "last.pt"]
     straight, resumed = read_log(tmp_path / "straight"), read_log(tmp_path / "resumed")
     assert [r["step"] for r in resumed] == list(range(1, 7))
     for a, b in zip(straight, resumed):
