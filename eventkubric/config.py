@@ -74,7 +74,6 @@ class RenderConfig:
     denoise: bool = True
     device: str = "auto"  # auto | cpu | gpu
     threads: int = 0  # 0: all cores given to this worker
-    previews: bool = True
 
     def check(self, key: str) -> None:
         for name in ("width", "height", "num_frames", "fps", "samples"):

@@ -153,7 +153,8 @@ def build_sample(cfg: Config, dataset_cfg: dict[str, Any], index: int, seed: int
         lap("events")
         timings["upsample"] = frames.seconds
         timings["events"] -= frames.seconds
-        write_tracks(h5, compute_tracks(h5, cfg.tracks, stage_rng(seed, index, "tracks")))
+        write_tracks(h5, compute_tracks(h5, cfg.tracks, stage_rng(seed, index, "tracks")),
+                     cfg.output.compression_level)
         lap("tracks")
         drop = [f"frames/{name}" for name in ANNOTATIONS if name not in cfg.output.annotations]
         attrs = {"format_version": FORMAT_VERSION, "eventkubric_version": __version__, "index": index,

@@ -30,8 +30,8 @@ def render_sample(spec: SceneSpec, traj: Trajectories, cfg: Config, h5file: h5py
     Each frame is rendered twice: the beauty (cfg.render.samples, filtered, denoised if asked) and a
     1-sample data render for the annotation passes. `annotations=False` skips the data render (and leaves
     the annotation datasets at their fill values); it exists for the benchmark's beauty-only baseline.
-    With `preview_dir`, PNG previews of every frame are written there (the caller decides, e.g. from
-    cfg.render.previews).
+    With `preview_dir`, PNG previews of every frame are written there (`eventkubric render` does;
+    `eventkubric-gen` does not: `eventkubric preview` shows any sample).
     Returns wall and CPU seconds per phase (build, beauty, data, write) and the device used.
     """
     clock = _Clock()

@@ -36,7 +36,7 @@ def render_frames(cfg: Config, path: Path, size: int, num_frames: int, fps: floa
     cfg = copy.deepcopy(cfg)
     cfg.render.width = cfg.render.height = size
     cfg.render.num_frames, cfg.render.fps = num_frames, fps
-    cfg.render.samples, cfg.render.denoise, cfg.render.previews = samples, True, False
+    cfg.render.samples, cfg.render.denoise = samples, True
     spec = sample_scene(cfg, seed, 0)
     trajectories = simulate(spec, cfg)
     with h5py.File(path, "w") as h5file:

@@ -54,6 +54,8 @@ def test_config_file_and_json_round_trip(tmp_path):
     ("scene.object_scale=[1]", "scene.object_scale", "a list of 2"),
     ("upsample.interpolator=cubic", "upsample.interpolator", "'rife', 'flow' or 'linear'"),
     ("scene.asset_sources=[\"nasa\"]", "scene.asset_sources", "unknown source"),
+    ("render.previews=true", "render.previews", "unknown key"),  # removed: only `eventkubric render` writes PNGs
+    ("upsample.threads=0", "upsample.threads", "must be > 0"),
 ])
 def test_bad_values_name_the_key(override, key, hint):
     with pytest.raises(ConfigError) as info:

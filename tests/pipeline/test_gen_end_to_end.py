@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import h5py
+import hdf5plugin
 import numpy as np
 import pytest
 
@@ -124,15 +125,23 @@ def test_dead_worker_is_recorded_failed_without_stopping_the_others_then_rerun_c
     assert gen.cli("validate", str(out)).returncode == 0
 
 
+def _blosc_level(dataset: h5py.Dataset) -> int | None:
+    plist = dataset.id.get_create_plist()
+    filters = [plist.get_filter(i) for i in range(plist.get_nfilters())]
+    return next((f[2][4] for f in filters if f[0] == hdf5plugin.BLOSC_ID), None)
+
+
 def test_overwrite_replaces_a_dataset_made_with_another_config_and_drops_unkept_annotations(gen, tmp_path):
     out = tmp_path / "over"
     gen.run(out, 1, *gen.fast)
-    lean = ("--set", 'output.annotations=["depth"]')
+    lean = ("--set", 'output.annotations=["depth"]', "--set", "output.compression_level=9")
     refused = gen.run(out, 1, *gen.fast, *lean, check=False)
     assert refused.returncode == 2 and "different settings" in refused.stderr
     gen.run(out, 1, *gen.fast, *lean, "--overwrite")
     with h5py.File(out / "samples" / "sample_000000.h5", "r") as h5:
         assert sorted(h5["frames"]) == ["depth", "rgb", "timestamps"]
+        for name in ("frames/depth", "frames/rgb", "tracks/points", "tracks/visible", "tracks/queries"):
+            assert _blosc_level(h5[name]) == 9, name  # output.compression_level, tracks included
     assert json.loads((out / "dataset.json").read_text())["config"]["output"]["annotations"] == ["depth"]
     assert gen.cli("validate", str(out)).returncode == 0
 

@@ -30,7 +30,6 @@ def rendered(tmp_path_factory, scene_inputs, render_cfg):
 
     folder = tmp_path_factory.mktemp("render")
     spec, traj = scene_inputs
-    render_cfg.render.previews = True
     with h5py.File(folder / "sample.h5", "w") as h5file:
         timings = render_sample(spec, traj, render_cfg, h5file, preview_dir=folder / "previews")
     return folder / "sample.h5", timings, folder / "previews"

@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from eventkubric.config import UpsampleConfig, config_from_dict, load_config
-from eventkubric.errors import ConfigError
+from eventkubric.config import UpsampleConfig
 from eventkubric.upsample.evaluate import doubled_pair
 from eventkubric.upsample.interpolators import make_interpolator
 from eventkubric.upsample.synthetic import sliding_square
@@ -34,9 +33,3 @@ def test_output_is_bit_identical_whatever_the_callers_thread_count(pair, name, m
         torch.set_num_threads(before)
     assert all(np.array_equal(outputs[0], out) for out in outputs[1:])
 
-
-def test_thread_count_is_a_checked_config_key():
-    cfg = load_config("smoke").to_dict()
-    cfg["upsample"]["threads"] = 0
-    with pytest.raises(ConfigError, match="upsample.threads"):
-        config_from_dict(cfg)
