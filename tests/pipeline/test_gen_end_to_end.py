@@ -12,8 +12,11 @@ import time
 from pathlib import Path
 
 import h5py
+import hdf5plugin
 import numpy as np
 import pytest
+
+from tests.killed_writer import killed_write
 
 STAGES = ("scene", "simulate", "render", "upsample", "events", "tracks", "pack")
 
@@ -79,10 +82,18 @@ def test_kill_at_random_moments_then_resume(gen, tmp_path):
             assert path.name.startswith("sample_") and path.suffix == ".h5"
             with h5py.File(path, "r") as h5:  # anything under a final name is complete
                 assert "tracks/points" in h5 and "timings" in h5.attrs
+    # and, whatever moments the kills hit, a manifest and a split file killed mid-write
+    leftovers = [killed_write(out / "dataset.json"), killed_write(out / "splits" / "train.txt")]
     gen.run(out, 3, "--workers", "2", *gen.fast)
     result = gen.cli("validate", str(out))
     assert result.returncode == 0 and "PASS: 3/3" in result.stdout, result.stdout
-    assert len(list((out / "samples").iterdir())) == 3 and not (out / "work").exists()
+    assert not any(path.exists() for path in leftovers)
+    left = sorted(str(p.relative_to(out)) for p in out.rglob("*"))
+    assert left == ["dataset.json", "gen.log", "samples", *(f"samples/sample_00000{i}.h5" for i in range(3)),
+                    "splits", "splits/test.txt", "splits/train.txt", "splits/val.txt", "stages.log"], left
+    straight = tmp_path / "straight"
+    gen.run(straight, 3, *gen.fast)  # uninterrupted, one worker
+    assert gen.hashes(out) == gen.hashes(straight)
 
 
 def _worker_pids(parent: int) -> list[int]:
@@ -114,15 +125,23 @@ def test_dead_worker_is_recorded_failed_without_stopping_the_others_then_rerun_c
     assert gen.cli("validate", str(out)).returncode == 0
 
 
+def _blosc_level(dataset: h5py.Dataset) -> int | None:
+    plist = dataset.id.get_create_plist()
+    filters = [plist.get_filter(i) for i in range(plist.get_nfilters())]
+    return next((f[2][4] for f in filters if f[0] == hdf5plugin.BLOSC_ID), None)
+
+
 def test_overwrite_replaces_a_dataset_made_with_another_config_and_drops_unkept_annotations(gen, tmp_path):
     out = tmp_path / "over"
     gen.run(out, 1, *gen.fast)
-    lean = ("--set", 'output.annotations=["depth"]')
+    lean = ("--set", 'output.annotations=["depth"]', "--set", "output.compression_level=9")
     refused = gen.run(out, 1, *gen.fast, *lean, check=False)
     assert refused.returncode == 2 and "different settings" in refused.stderr
     gen.run(out, 1, *gen.fast, *lean, "--overwrite")
     with h5py.File(out / "samples" / "sample_000000.h5", "r") as h5:
         assert sorted(h5["frames"]) == ["depth", "rgb", "timestamps"]
+        for name in ("frames/depth", "frames/rgb", "tracks/points", "tracks/visible", "tracks/queries"):
+            assert _blosc_level(h5[name]) == 9, name  # output.compression_level, tracks included
     assert json.loads((out / "dataset.json").read_text())["config"]["output"]["annotations"] == ["depth"]
     assert gen.cli("validate", str(out)).returncode == 0
 
