@@ -178,4 +178,5 @@ def test_preview_export_and_stats_of_real_samples(smoke_dataset, gen, tmp_path):
     with h5py.File(first / "data.hdf5", "r") as h5:
         assert h5["rgba"].shape[0] == frames and h5["rgba"].dtype == np.uint8
     assert gen.cli("stats", str(smoke_dataset), "--out", str(tmp_path / "stats")).returncode == 0
-    assert len(list((tmp_path / "stats").glob("*.png"))) == 4
+    pictures = {path.name for path in (tmp_path / "stats").glob("*.png")}
+    assert len(pictures) == 5 and "contact_sheet.png" in pictures
