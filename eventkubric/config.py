@@ -162,10 +162,10 @@ class SceneConfig:
 class PhysicsConfig:
     """Stage 2: PyBullet stepping and contact parameters (Kubric MOVi-F values)."""
 
-    step_hz: float = 240.0
+    step_hz: float = 240.0  # fixed for every render.fps; frame poses are interpolated between steps
     gravity: float = -10.0
-    settle_frames: int = 100  # at least this long (Kubric's fixed settle) ...
-    settle_max_frames: int = 400  # ... then on until every static object is slower than rest_speed
+    settle_seconds: float = 2.0  # at least this long (Kubric's fixed settle) ...
+    settle_max_seconds: float = 8.0  # ... then on until every static object is slower than rest_speed
     rest_speed: float = 0.02  # m/s
     floor_friction: float = 0.3
     floor_restitution: float = 0.5
@@ -178,13 +178,13 @@ class PhysicsConfig:
     def check(self, key: str) -> None:
         check_positive(f"{key}.step_hz", self.step_hz)
         check_positive(f"{key}.max_speed", self.max_speed)
-        if self.settle_frames < 0:
-            fail(f"{key}.settle_frames", "must be >= 0")
-        if self.settle_max_frames < self.settle_frames:
-            fail(f"{key}.settle_max_frames", f"must be >= settle_frames ({self.settle_frames}), "
-                  f"got {self.settle_max_frames}")
+        if self.settle_seconds < 0:
+            fail(f"{key}.settle_seconds", "must be >= 0")
+        if self.settle_max_seconds < self.settle_seconds:
+            fail(f"{key}.settle_max_seconds", f"must be >= settle_seconds ({self.settle_seconds}), "
+                  f"got {self.settle_max_seconds}")
         if self.rest_speed < 0:
-            fail(f"{key}.rest_speed", "must be >= 0 (0 settles for exactly settle_frames)")
+            fail(f"{key}.rest_speed", "must be >= 0 (0 settles for exactly settle_seconds)")
 
 
 @dataclass

@@ -32,11 +32,11 @@ def _preset_figures(preset: str, samples: int) -> dict:
         sampling.append(seconds)
         seconds, traj = _time(lambda: simulate(spec, cfg))
         physics.append(seconds)
-        settled.append(traj.extra["settle_frames"])
+        settled.append(traj.extra["settle_seconds"])
         objects.append(len(spec.objects))
     return {"sample_scene_s": statistics.median(sampling), "simulate_s": statistics.median(physics),
             "objects_mean": statistics.mean(objects), "frames": cfg.render.num_frames,
-            "settle_frames_mean": statistics.mean(settled), "samples": samples}
+            "settle_seconds_mean": statistics.mean(settled), "samples": samples}
 
 
 def _cold_asset_seconds() -> dict:

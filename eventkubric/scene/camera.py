@@ -1,7 +1,9 @@
 """Camera sampling (Kubric MOVi-F motions), per-frame poses and intrinsics.
 
-Poses are camera-to-world in OpenCV axes (x right, y down, z forward) with world z up. The motion is
-keyframed one frame beyond each end: frame -1 sits at the start, frame T at the end, linearly in between.
+Poses are camera-to-world in OpenCV axes (x right, y down, z forward) with world z up. The motion is a
+function of time: the camera is at the start at frame 0 (t = 0) and at the end at the last rendered frame
+(t = (T - 1) / fps), linearly in t in between and continued linearly to frames -1 and T, so the same scene
+rendered at another frame rate over the same duration follows the same path.
 """
 
 from __future__ import annotations
@@ -95,8 +97,12 @@ def look_at(position: np.ndarray, target: np.ndarray) -> np.ndarray:
 
 
 def camera_poses(camera: CameraSpec, num_frames: int) -> np.ndarray:
-    """[T+2, 4, 4] camera-to-world for frames -1..T; row r is frame r - 1."""
-    fractions = np.arange(num_frames + 2) / (num_frames + 1)
+    """[T+2, 4, 4] camera-to-world for frames -1..T; row r is frame r - 1.
+
+    Frame k's fraction of the path is t_k / duration = (k / fps) / ((T - 1) / fps) = k / (T - 1), computed
+    from the integers so that frame k at 48 fps and frame 8k at 384 fps get the same pose bit for bit.
+    """
+    fractions = np.arange(-1, num_frames + 1) / (num_frames - 1)
     p0, p1 = np.array(camera.position_start), np.array(camera.position_end)
     t0, t1 = np.array(camera.look_at_start), np.array(camera.look_at_end)
     return np.stack([look_at(p0 + f * (p1 - p0), t0 + f * (t1 - t0)) for f in fractions])

@@ -1,8 +1,11 @@
 """Stage 2: rigid-body simulation of a sampled scene with PyBullet (Kubric MOVi-F procedure).
 
-Static objects are placed one by one without overlap, settled (high friction, no bounce), stopped, and
-given their final contact parameters; then the dynamic objects are placed and thrown. Poses are recorded
-for frames -1..T. Each call owns one DIRECT client, so it is safe in worker processes.
+Static objects are placed one by one without overlap, settled (high friction, no bounce), stopped, given
+their final contact parameters and then held still (mass 0: they still block and bounce dynamic objects
+but never move, as the paper's static/dynamic split assumes); then the dynamic objects are placed and
+thrown. Motion is a function of time: the world steps at the fixed `physics.step_hz` for any frame rate,
+settling lasts seconds, and the poses of frames -1..T are read off the recorded steps at the frames' times
+(`timeline`). Each call owns one DIRECT client, so it is safe in worker processes.
 """
 
 from __future__ import annotations
@@ -21,17 +24,22 @@ from eventkubric.config import Config, PhysicsConfig
 from eventkubric.errors import AssetError, InputError, SimulationError
 from eventkubric.scene.camera import camera_poses, intrinsics
 from eventkubric.scene.collision import collision_vertices
-from eventkubric.scene.placement import pose_matrix, position_range, sample_position
+from eventkubric.scene.placement import position_range, sample_position
 from eventkubric.scene.sampling import spawn_box
 from eventkubric.scene.spec import ObjectSpec, SceneSpec, Trajectories
+from eventkubric.scene.timeline import frame_steps, poses_at
 from eventkubric.seeding import stage_rng
 
 FLOOR_DEPTH_LIMIT = -1.0  # m; an object centre below this fell through the floor
+# Dynamic objects are thrown this long before frame 0: frame -1 at the paper's 48 fps, so flow is defined
+# at frame 0; fixed in seconds so the throw does not move with the frame rate.
+PREROLL_S = 1.0 / 48.0
+REST_CHECK_S = 1.0 / 48.0  # how often settling looks at the speeds
 
 
-def substeps_per_frame(step_hz: float, fps: float) -> int:
-    """Physics steps per rendered frame; the step is then 1 / (fps * substeps) so frames stay exact."""
-    return max(1, int(round(step_hz / fps)))
+def steps_for(seconds: float, step_hz: float) -> int:
+    """Whole physics steps in a span of seconds."""
+    return int(round(seconds * step_hz))
 
 
 class _World:
@@ -110,33 +118,44 @@ class _World:
             fastest = max(fastest, speed)
         return fastest
 
-    def poses(self) -> np.ndarray:
-        out = np.empty((len(self.bodies), 4, 4))
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Positions [K,3] and quaternions (w, x, y, z) [K,4] of every body now."""
+        positions, quaternions = np.empty((len(self.bodies), 3)), np.empty((len(self.bodies), 4))
         for k, body in enumerate(self.bodies):
             position, (x, y, z, w) = self.client.getBasePositionAndOrientation(body)
-            out[k] = pose_matrix(position, (w, x, y, z))
-        return out
+            positions[k], quaternions[k] = position, (w, x, y, z)
+        return positions, quaternions
+
+    def hold_still(self, body: int) -> None:
+        """Stop a body and make it immovable (mass 0) while it keeps colliding with the others."""
+        self.client.resetBaseVelocity(body, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+        self.client.changeDynamics(body, -1, mass=0.0)
 
     def close(self) -> None:
         self.client.disconnect()
 
 
-def _settle(world: _World, physics: PhysicsConfig, substeps: int) -> tuple[float, int]:
-    """Kubric's fixed settle of `settle_frames`, extended (up to `settle_max_frames`) while anything moves.
+def _settle(world: _World, physics: PhysicsConfig) -> tuple[float, float, float]:
+    """Kubric's fixed settle of `settle_seconds`, extended (up to `settle_max_seconds`) while anything moves.
 
-    The extension matters at 48 fps: 100 frames are 2.1 s, not Kubric's 4.2 s at 24 fps, and an object
-    dropped from 10 m needs 1.4 s just to land. With rest_speed 0 the settle is exactly `settle_frames`.
+    The extension matters: Kubric's 100 frames were 4.2 s at 24 fps, and an object dropped from 10 m needs
+    1.4 s just to land. With rest_speed 0 the settle is exactly `settle_seconds`. Returns the fastest speed
+    seen, the settle's length in seconds and the speed at its end.
     """
-    fastest, frame, speed = 0.0, 0, np.inf
-    while frame < physics.settle_frames or (speed >= physics.rest_speed > 0 and frame < physics.settle_max_frames):
-        world.step(substeps)
+    check = max(1, steps_for(REST_CHECK_S, physics.step_hz))
+    minimum, maximum = steps_for(physics.settle_seconds, physics.step_hz), steps_for(physics.settle_max_seconds,
+                                                                                  physics.step_hz)
+    fastest, steps, speed = 0.0, 0, np.inf
+    while steps < minimum or (speed >= physics.rest_speed > 0 and steps < maximum):
+        count = min(check, minimum - steps) if steps < minimum else check
+        world.step(count)
+        steps += count
         speed = world.check("settling static objects")
         fastest = max(fastest, speed)
-        frame += 1
-    return fastest, frame
+    return fastest, steps / physics.step_hz, (0.0 if steps == 0 else speed)
 
 
-def _run(world: _World, spec: SceneSpec, cfg: Config, substeps: int) -> tuple[np.ndarray, dict]:
+def _run(world: _World, spec: SceneSpec, cfg: Config) -> tuple[np.ndarray, dict]:
     rng = stage_rng(spec.seed, spec.index, "simulate")
     physics = cfg.physics
     statics = [o for o in spec.objects if not o.is_dynamic]
@@ -147,11 +166,11 @@ def _run(world: _World, spec: SceneSpec, cfg: Config, substeps: int) -> tuple[np
     for obj in statics:
         body = world.add(obj, physics.settle_friction, physics.settle_restitution)
         moved += not np.array_equal(world.place(body, obj, rng, cfg), obj.position)
-    fastest, settle_frames = _settle(world, physics, substeps)
+    fastest, settle_seconds, settle_speed = _settle(world, physics)
     for body in world.bodies:
-        world.client.resetBaseVelocity(body, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
         world.client.changeDynamics(body, -1, lateralFriction=physics.object_friction,
                                     restitution=physics.object_restitution)
+        world.hold_still(body)
     for obj in dynamics:
         body = world.add(obj, obj.material.friction, obj.material.restitution)
         position = world.place(body, obj, rng, cfg)
@@ -159,22 +178,24 @@ def _run(world: _World, spec: SceneSpec, cfg: Config, substeps: int) -> tuple[np
         # keep the random part of the inward throw when the spawn point had to move
         velocity = np.asarray(obj.velocity) + np.array([*(np.asarray(obj.position[:2]) - position[:2]), 0.0])
         world.client.resetBaseVelocity(body, velocity.tolist(), [0.0, 0.0, 0.0])
-    frames = [world.poses()]
-    for _ in range(spec.num_frames + 1):
-        world.step(substeps)
+    steps = frame_steps(spec.num_frames, spec.fps, physics.step_hz, steps_for(PREROLL_S, physics.step_hz))
+    states = [world.state()]
+    for _ in range(int(np.ceil(steps.max() - 1e-9))):
+        world.step(1)
         fastest = max(fastest, world.check("simulating the video"))
-        frames.append(world.poses())
-    poses = np.stack(frames, axis=1) if spec.objects else np.zeros((0, spec.num_frames + 2, 4, 4))
-    return poses, {"substeps": substeps, "settle_frames": settle_frames,
+        states.append(world.state())
+    positions = np.stack([p for p, _ in states], axis=1)
+    quaternions = np.stack([q for _, q in states], axis=1)
+    poses = poses_at(positions, quaternions, steps)
+    return poses, {"step_hz": physics.step_hz, "settle_seconds": settle_seconds, "settle_speed": settle_speed,
                    "respawned_objects": int(moved), "max_speed": fastest}
 
 
 def simulate(spec: SceneSpec, cfg: Config) -> Trajectories:
     """Poses of every object (spec order) and of the camera for frames -1..T, plus K."""
-    substeps = substeps_per_frame(cfg.physics.step_hz, spec.fps)
-    world = _World(cfg, time_step=1.0 / (spec.fps * substeps))
+    world = _World(cfg, time_step=1.0 / cfg.physics.step_hz)
     try:
-        object_poses, extra = _run(world, spec, cfg, substeps)
+        object_poses, extra = _run(world, spec, cfg)
     finally:
         world.close()
     return Trajectories(object_poses=object_poses, camera_poses=camera_poses(spec.camera, spec.num_frames),

@@ -22,7 +22,7 @@ def _project(K, pose, point):
 
 
 def _target(camera, row):
-    f = row / (T + 1)
+    f = (row - 1) / (T - 1)  # row r is frame r - 1; frame 0 at the start, frame T - 1 at the end
     return np.array(camera.look_at_start) + f * (np.array(camera.look_at_end) - np.array(camera.look_at_start))
 
 
@@ -53,7 +53,7 @@ def test_linear_moves_at_most_four_metres_and_stays_in_the_shell():
         lengths.append(np.linalg.norm(end - start))
         assert camera.look_at_start == camera.look_at_end == (0.0, 0.0, 0.0)
         poses = camera_poses(camera, T)
-        assert np.allclose(poses[0, :3, 3], start) and np.allclose(poses[-1, :3, 3], end)
+        assert np.allclose(poses[1, :3, 3], start) and np.allclose(poses[-2, :3, 3], end)
         steps = np.diff(poses[:, :3, 3], axis=0)
         assert np.allclose(steps, steps[0])  # constant velocity
     assert max(lengths) <= 4.0 and np.mean(lengths) == pytest.approx(2.0, abs=0.3)

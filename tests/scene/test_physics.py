@@ -60,7 +60,7 @@ def test_trajectory_shapes_and_camera(smoke_config):
     assert np.array_equal(traj.intrinsics, intrinsics(spec.camera))
     objects, cameras = traj.rendered()
     assert objects.shape == (K, T, 4, 4) and cameras.shape == (T, 4, 4)
-    assert traj.extra["substeps"] == 5
+    assert traj.extra["step_hz"] == 240.0
 
 
 def test_poses_are_bit_identical_for_the_same_seed(smoke_config):
@@ -74,7 +74,7 @@ def test_poses_are_bit_identical_for_the_same_seed(smoke_config):
 def test_spawned_objects_do_not_interpenetrate(solids_folder):
     """Without settling, frame -1 is the spawn state: nothing may touch (crowded box, so respawns happen)."""
     cfg = _user_config(solids_folder, "scene.static_objects=[8, 8]", "scene.dynamic_objects=[2, 2]",
-                       "physics.settle_frames=0", "physics.rest_speed=0",
+                       "physics.settle_seconds=0", "physics.rest_speed=0",
                        "scene.static_spawn_min=[-3.0, -3.0, 0.0]", "scene.static_spawn_max=[3.0, 3.0, 4.0]",
                        "scene.dynamic_spawn_min=[-3.0, -3.0, 1.0]", "scene.dynamic_spawn_max=[3.0, 3.0, 4.0]",
                        "scene.object_scale=[0.5, 1.2]")
@@ -98,7 +98,7 @@ def test_settled_objects_do_not_interpenetrate(smoke_config):
 def test_settled_static_objects_rest_on_the_floor_and_stay_still(solids_folder):
     """The render mesh under the recorded pose touches the floor: pose, scale and centre of mass agree."""
     cfg = _user_config(solids_folder, "scene.static_objects=[1, 1]", "scene.dynamic_objects=[0, 0]",
-                       "physics.settle_frames=150", "scene.static_spawn_max=[7.0, 7.0, 3.0]")
+                       "physics.settle_seconds=3.0", "scene.static_spawn_max=[7.0, 7.0, 3.0]")
     assets = set()
     for index in range(6):
         spec = sample_scene(cfg, 1, index)
@@ -127,7 +127,7 @@ def test_dynamic_objects_are_thrown_with_their_inward_velocity(solids_folder):
             measured = (poses[1, :3, 3] - start)[:2] / dt
             assert np.allclose(measured, expected, atol=1e-6)
             vertical = (poses[1, 2, 3] - start[2]) / dt
-            n = traj.extra["substeps"]  # free fall from rest, semi-implicit Euler over n sub-steps
+            n = round(traj.extra["step_hz"] / spec.fps)  # free fall from rest, semi-implicit Euler, n steps
             assert vertical == pytest.approx(cfg.physics.gravity * dt * (n + 1) / (2 * n), rel=1e-6)
             radial.append(np.dot(measured, start[:2]) / np.linalg.norm(start[:2]))
     assert np.mean(radial) < 0
@@ -173,16 +173,16 @@ def test_simulation_in_a_worker_process_matches_in_process(smoke_config):
 
 
 def test_settling_lasts_until_dropped_objects_rest(cube_folder):
-    """Smoke settles only 20 frames (0.4 s): cubes dropped from up to 10 m land only thanks to the extension."""
+    """Smoke settles only 0.4 s: cubes dropped from up to 10 m land only thanks to the extension."""
     fixed = _user_config(cube_folder, "scene.dynamic_objects=[0, 0]", "physics.rest_speed=0")
     adaptive = _user_config(cube_folder, "scene.dynamic_objects=[0, 0]")
-    moved_fixed, moved_adaptive = [], []
+    speeds_fixed, speeds_adaptive = [], []
     for index in range(3):
         spec = sample_scene(fixed, 2, index)
         short, full = simulate(spec, fixed), simulate(spec, adaptive)
-        assert short.extra["settle_frames"] == fixed.physics.settle_frames
-        assert fixed.physics.settle_frames < full.extra["settle_frames"] <= fixed.physics.settle_max_frames
-        for traj, moved in ((short, moved_fixed), (full, moved_adaptive)):
-            moved.append(np.abs(traj.object_poses[:, -1, :3, 3] - traj.object_poses[:, 0, :3, 3]).max())
-    assert max(moved_fixed) > 0.05  # still falling during the video without the extension
-    assert max(moved_adaptive) < 2e-3
+        assert short.extra["settle_seconds"] == pytest.approx(fixed.physics.settle_seconds)
+        assert fixed.physics.settle_seconds < full.extra["settle_seconds"] <= fixed.physics.settle_max_seconds
+        speeds_fixed.append(short.extra["settle_speed"])
+        speeds_adaptive.append(full.extra["settle_speed"])
+    assert max(speeds_fixed) > 1.0  # still falling when a fixed settle ends
+    assert max(speeds_adaptive) < adaptive.physics.rest_speed
