@@ -14,6 +14,7 @@ STAGES = {
     "scene": "eventkubric.scene.bench",
     "render": "eventkubric.render.bench",
     "upsample": "eventkubric.upsample.bench",
+    "fidelity": "eventkubric.upsample.fidelity_bench",
     "events": "eventkubric.events.bench",
     "tracks": "eventkubric.tracks.bench",
     "gen": "eventkubric.pipeline_bench",
