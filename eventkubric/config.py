@@ -191,7 +191,7 @@ class PhysicsConfig:
 class UpsampleConfig:
     """Stage 4: adaptive temporal upsampling."""
 
-    interpolator: str = "rife"  # rife | flow | linear
+    interpolator: str = "exact"  # exact | rife | flow | linear
     max_motion_px: float = 1.0
     max_subframes: int = 64
     device: str = "auto"
@@ -204,8 +204,8 @@ class UpsampleConfig:
             fail(f"{key}.rife_mode", f"must be 'midpoint' or 'per_frame', got '{self.rife_mode}'")
         if self.rife_scale not in (0.25, 0.5, 1.0, 2.0, 4.0):
             fail(f"{key}.rife_scale", f"must be one of 0.25, 0.5, 1, 2, 4, got {self.rife_scale}")
-        if self.interpolator not in ("rife", "flow", "linear"):
-            fail(f"{key}.interpolator", f"must be 'rife', 'flow' or 'linear', got '{self.interpolator}'")
+        if self.interpolator not in ("exact", "rife", "flow", "linear"):
+            fail(f"{key}.interpolator", f"must be 'exact', 'rife', 'flow' or 'linear', got '{self.interpolator}'")
         check_positive(f"{key}.max_motion_px", self.max_motion_px)
         check_positive(f"{key}.max_subframes", self.max_subframes)
         check_positive(f"{key}.batch_size", self.batch_size)

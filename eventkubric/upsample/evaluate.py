@@ -19,7 +19,8 @@ from eventkubric.config import UpsampleConfig
 from eventkubric.conventions import srgb_encode
 from eventkubric.errors import InputError
 from eventkubric.events import linear_to_log
-from eventkubric.upsample.interpolators import FramePair, make_interpolator
+from eventkubric.upsample.interpolators import FramePair
+from eventkubric.upsample.registry import make_interpolator
 from eventkubric.upsample.rife import backward_warp
 from eventkubric.upsample.stream import read_frame, read_timestamps
 

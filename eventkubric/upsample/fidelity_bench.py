@@ -27,7 +27,7 @@ from eventkubric.events.stage import simulator_from_config
 from eventkubric.seeding import stage_rng
 from eventkubric.upsample.evaluate import log_luminance_mae, psnr_srgb
 from eventkubric.upsample.fidelity import event_fidelity
-from eventkubric.upsample.interpolators import make_interpolator
+from eventkubric.upsample.registry import make_interpolator
 from eventkubric.upsample.stream import _pair, read_frame, read_timestamps, upsample_frames
 
 DENSE_FACTOR = 8
@@ -35,8 +35,9 @@ DENSE_FACTOR = 8
 SCENES = (("linear", 0, ["scene.camera.linear_probability=1"]),
           ("panning", 0, ["scene.camera.linear_probability=0"]),
           ("dynamic", 1, ["scene.camera.linear_probability=1", "scene.dynamic_objects=[3, 3]"]))
-# variant -> upsample keys; the first is the default of the pipeline
-VARIANTS = {"rife_midpoint": {"interpolator": "rife", "rife_mode": "midpoint"},
+# variant -> upsample keys; the first is the pipeline's default, the second the previous default
+VARIANTS = {"exact": {"interpolator": "exact"},
+            "rife_midpoint": {"interpolator": "rife", "rife_mode": "midpoint"},
             "rife_per_frame": {"interpolator": "rife", "rife_mode": "per_frame"},
             "flow": {"interpolator": "flow"},
             "linear": {"interpolator": "linear"}}
@@ -138,4 +139,4 @@ def run_fidelity(size: int, keyframes: int, scenes=SCENES, variants=VARIANTS, sa
 def run_benchmark(quick: bool = False) -> dict:
     if quick:
         return run_fidelity(size=32, keyframes=3, scenes=SCENES[:1], samples=4)
-    return run_fidelity(size=128, keyframes=12)
+    return run_fidelity(size=64, keyframes=8)

@@ -35,7 +35,7 @@ from eventkubric.config import UpsampleConfig
 from eventkubric.errors import ConfigError
 from eventkubric.upsample.radiometry import LogToneMap
 from eventkubric.upsample.rife import RIFE, Estimate, backward_warp
-from eventkubric.upsample.splat import DEPTH_TOLERANCE, forward_splat
+from eventkubric.upsample.splat import forward_splat, nearer
 
 
 @dataclass
@@ -103,8 +103,7 @@ class FlowInterpolator:
             a = forward_splat(img0, flow0, depth0, t)
             b = forward_splat(img1, flow1, depth1, 1 - t)
             blend = (1 - t) * a.image + t * b.image
-            use_a = a.covered & (~b.covered | (a.depth < b.depth * (1 - DEPTH_TOLERANCE)))
-            use_b = b.covered & (~a.covered | (b.depth < a.depth * (1 - DEPTH_TOLERANCE)))
+            use_a, use_b = nearer(a, b)
             frame = torch.where(use_a[..., None], a.image, torch.where(use_b[..., None], b.image, blend))
             hole = ~(a.covered | b.covered)
             frame = torch.where(hole[..., None], (1 - t) * img0 + t * img1, frame)
@@ -179,12 +178,3 @@ class RifeInterpolator:
         warped0 = backward_warp(lin0.expand(b, -1, -1, -1), -t * motion_t)
         warped1 = backward_warp(lin1.expand(b, -1, -1, -1), (1 - t) * motion_t)
         return warped0 * weight0 + warped1 * (1 - weight0)
-
-
-INTERPOLATORS = {"rife": RifeInterpolator, "flow": FlowInterpolator, "linear": LinearInterpolator}
-
-
-def make_interpolator(name: str, cfg: UpsampleConfig) -> Interpolator:
-    if name not in INTERPOLATORS:
-        raise ConfigError(f"unknown interpolator '{name}'; choose one of {sorted(INTERPOLATORS)}")
-    return INTERPOLATORS[name](cfg)

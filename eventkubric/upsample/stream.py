@@ -13,7 +13,8 @@ import numpy as np
 
 from eventkubric.config import Config
 from eventkubric.errors import InputError
-from eventkubric.upsample.interpolators import FramePair, Interpolator, make_interpolator
+from eventkubric.upsample.interpolators import FramePair, Interpolator
+from eventkubric.upsample.registry import make_interpolator
 from eventkubric.upsample.schedule import max_motion, subframe_count, subframe_times
 
 REQUIRED = ("radiance", "forward_flow", "backward_flow", "depth", "timestamps")
