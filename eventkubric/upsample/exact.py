@@ -6,7 +6,8 @@ A frame interpolator from video guesses the motion; here it is rendered. For tim
    flow to frame k+1 likewise from -(1 - t) * F_k+1->k;
 2. each keyframe is sampled at p + that flow with bicubic interpolation (clamped to the four nearest
    samples, so no ringing): splatting colours directly blurs by a t-dependent amount, which the event
-   simulator sees as contrast flicker;
+   simulator sees as contrast flicker. Next to an occluder (a neighbour of the sample lies on another
+   surface) the z-buffered colour splat is used instead, so no foreground bleeds into the background;
 3. where both keyframes see the same surface the two samples are cross-faded by time, (1 - t) : t, which
    also carries shading, shadows and highlights linearly through the interval; where one is nearer it
    alone is used; where neither flow reaches (disocclusions that neither keyframe explains) the
@@ -27,23 +28,31 @@ from eventkubric.upsample.interpolators import FramePair, resolve_device
 from eventkubric.upsample.splat import forward_splat, nearer
 
 
-def sample_sharp(image: Tensor, offset: Tensor) -> Tensor:
-    """[H,W,C] `image` sampled at p + offset(p) [H,W,2]: bicubic, clamped to the bilinear neighbours' range."""
+def _grid(x: Tensor, y: Tensor, h: int, w: int) -> Tensor:
+    """Pixel positions [H,W] as grid_sample's [1,H,W,2] (align_corners=True)."""
+    return torch.stack((x * (2.0 / max(w - 1, 1)) - 1.0, y * (2.0 / max(h - 1, 1)) - 1.0), dim=-1)[None]
+
+
+def sample_sharp(image: Tensor, offset: Tensor, depth: Tensor, surface: Tensor,
+                 slack: Tensor) -> tuple[Tensor, Tensor]:
+    """[H,W,C] `image` sampled at p + offset(p) [H,W,2]: bicubic, clamped to the four neighbours' range.
+
+    Also returns where all four neighbours belong to the expected surface (their `depth` within `slack` of
+    `surface`); elsewhere the sample would mix in an occluder and the caller keeps the z-buffered splat.
+    """
     h, w, _ = image.shape
-    ys = torch.arange(h, device=image.device, dtype=image.dtype).view(h, 1)
-    xs = torch.arange(w, device=image.device, dtype=image.dtype).view(1, w)
-    gx = (xs + offset[..., 0]) * (2.0 / max(w - 1, 1)) - 1.0
-    gy = (ys + offset[..., 1]) * (2.0 / max(h - 1, 1)) - 1.0
-    grid = torch.stack((gx, gy), dim=-1)[None]
-    chw = image.permute(2, 0, 1)[None]
-    cubic = F.grid_sample(chw, grid, mode="bicubic", padding_mode="border", align_corners=True)
-    corners = [F.grid_sample(chw, grid + torch.tensor([dx, dy], device=image.device, dtype=image.dtype)
-                             * torch.tensor([1.0 / max(w - 1, 1), 1.0 / max(h - 1, 1)], device=image.device,
-                                            dtype=image.dtype),
-                             mode="nearest", padding_mode="border", align_corners=True)
-               for dx in (-1, 1) for dy in (-1, 1)]
-    low, high = torch.stack(corners).amin(0), torch.stack(corners).amax(0)
-    return torch.minimum(torch.maximum(cubic, low), high)[0].permute(1, 2, 0)
+    x = torch.arange(w, device=image.device, dtype=image.dtype).view(1, w) + offset[..., 0]
+    y = torch.arange(h, device=image.device, dtype=image.dtype).view(h, 1) + offset[..., 1]
+    chw = torch.cat([image, depth[..., None]], -1).permute(2, 0, 1)[None]
+    cubic = F.grid_sample(chw[:, :-1], _grid(x, y, h, w), mode="bicubic", padding_mode="border",
+                          align_corners=True)
+    x0, y0 = torch.floor(x), torch.floor(y)
+    corners = torch.stack([F.grid_sample(chw, _grid(x0 + dx, y0 + dy, h, w), mode="nearest",
+                                         padding_mode="border", align_corners=True)
+                           for dx in (0, 1) for dy in (0, 1)])[:, 0]
+    sharp = torch.minimum(torch.maximum(cubic[0], corners[:, :-1].amin(0)), corners[:, :-1].amax(0))
+    clean = ((corners[:, -1] - surface).abs() <= slack).all(0)
+    return sharp.permute(1, 2, 0), clean
 
 
 class ExactFlowInterpolator:
@@ -62,9 +71,11 @@ class ExactFlowInterpolator:
         depth0, depth1 = tensor(pair.depth0), tensor(pair.depth1)
         out = []
         for t in fractions:
-            a = forward_splat(-t * flow0, flow0, depth0, t)  # image = flow from time t back to frame k
-            b = forward_splat(-(1 - t) * flow1, flow1, depth1, 1 - t)
-            sample0, sample1 = sample_sharp(img0, a.image), sample_sharp(img1, b.image)
+            # colour and the flow from time t back to the keyframe, moved together through the z-buffer
+            a = forward_splat(torch.cat([img0, -t * flow0], -1), flow0, depth0, t)
+            b = forward_splat(torch.cat([img1, -(1 - t) * flow1], -1), flow1, depth1, 1 - t)
+            sample0 = self._resample(img0, depth0, a)
+            sample1 = self._resample(img1, depth1, b)
             use_a, use_b = nearer(a, b)
             both = a.covered & b.covered & ~use_a & ~use_b
             crossfade = (1 - t) * img0 + t * img1
@@ -72,3 +83,10 @@ class ExactFlowInterpolator:
             frame = torch.where(use_a[..., None], sample0, torch.where(use_b[..., None], sample1, frame))
             out.append(frame.cpu().numpy())
         return np.stack(out)
+
+    @staticmethod
+    def _resample(image: Tensor, depth: Tensor, splat) -> Tensor:
+        """The sharp sample where its neighbourhood is the splatted surface, else the splatted colour."""
+        splatted, offset = splat.image[..., :3], splat.image[..., 3:]
+        sharp, clean = sample_sharp(image, offset, depth, splat.depth, splat.slack)
+        return torch.where(clean[..., None], sharp, splatted)

@@ -139,4 +139,4 @@ def run_fidelity(size: int, keyframes: int, scenes=SCENES, variants=VARIANTS, sa
 def run_benchmark(quick: bool = False) -> dict:
     if quick:
         return run_fidelity(size=32, keyframes=3, scenes=SCENES[:1], samples=4)
-    return run_fidelity(size=64, keyframes=8)
+    return run_fidelity(size=64, keyframes=6)

@@ -1,0 +1,72 @@
+"""The `exact` interpolator and the z-buffer under it, against analytic scenes with known in-betweens."""
+
+import numpy as np
+import pytest
+import torch
+
+from eventkubric.config import UpsampleConfig
+from eventkubric.upsample import evaluate_interpolators
+from eventkubric.upsample.evaluate import doubled_pair
+from eventkubric.upsample.exact import sample_sharp
+from eventkubric.upsample.registry import make_interpolator
+from eventkubric.upsample.splat import forward_splat
+from eventkubric.upsample.synthetic import SQUARE_DEPTH, sliding_square
+
+
+@pytest.fixture(scope="module")
+def scene_2x():
+    return sliding_square(96, 96, 5, fps=96.0, background_velocity=(2.0, 0.5),
+                          square_velocity=(-3.0, 2.0), square_size=32)
+
+
+def test_exact_is_the_default_and_beats_flow_and_rife(scene_2x):
+    assert UpsampleConfig().interpolator == "exact"
+    scores = evaluate_interpolators(scene_2x, ("exact", "flow", "rife"))
+    assert scores["exact"]["psnr_db"] > scores["flow"]["psnr_db"] + 1.0
+    assert scores["exact"]["psnr_db"] > scores["rife"]["psnr_db"] + 1.0
+    assert scores["exact"]["log_luminance_mae"] < scores["flow"]["log_luminance_mae"]
+
+
+def test_exact_keeps_the_nearer_surface_and_the_keyframes(scene_2x):
+    pair, truth = doubled_pair(scene_2x, 0)
+    exact = make_interpolator("exact", UpsampleConfig())
+    middle, start, end = exact(pair, [0.5, 0.0, 1.0])
+    in_square = scene_2x["depth"][1] == SQUARE_DEPTH
+    err = np.abs(np.log(middle + 1e-3) - np.log(truth + 1e-3)).mean(-1)
+    assert err[in_square].mean() < 0.02
+    assert np.allclose(start, pair.radiance0, atol=1e-5) and np.allclose(end, pair.radiance1, atol=1e-5)
+
+
+def test_sharp_sampling_does_not_ring_past_its_neighbours():
+    step = torch.zeros(8, 8, 1)
+    step[:, 4:] = 1.0
+    depth = torch.ones(8, 8)
+    out, clean = sample_sharp(step, torch.full((8, 8, 2), 0.3) * torch.tensor([1.0, 0.0]), depth, depth,
+                              torch.full((8, 8), 0.01))
+    assert clean.all()
+    assert out.min() >= 0.0 and out.max() <= 1.0
+    assert torch.allclose(out[:, :3], torch.zeros(8, 3, 1)) and torch.allclose(out[:, 5:], torch.ones(8, 3, 1))
+
+
+def test_a_grazing_surface_does_not_occlude_itself():
+    """Depth rising 5 % per pixel (a floor far away): half-pixel shifts average both neighbours, as for a
+    flat surface; a fixed 1 % slack dropped the farther one and shifted the result by half a pixel."""
+    h, w = 4, 16
+    ramp = torch.arange(w, dtype=torch.float32).repeat(h, 1)
+    depth = 10.0 * 1.05 ** ramp
+    flow = torch.zeros(h, w, 2)
+    flow[..., 0] = 1.0
+    splat = forward_splat(ramp[..., None], flow, depth, 0.5)
+    inner = splat.image[:, 2:-2, 0]
+    assert torch.allclose(inner, ramp[:, 2:-2] - 0.5, atol=1e-4)
+
+
+def test_a_depth_jump_still_occludes():
+    h, w = 4, 12
+    image = torch.zeros(h, w, 1)
+    image[:, :6] = 1.0  # a near surface on the left moving right over a far one
+    depth = torch.where(torch.arange(w) < 6, 2.0, 20.0).repeat(h, 1)
+    flow = torch.zeros(h, w, 2)
+    flow[:, :6, 0] = 2.0
+    splat = forward_splat(image, flow, depth, 1.0)
+    assert torch.allclose(splat.image[:, 6:8, 0], torch.ones(h, 2))
