@@ -19,7 +19,7 @@ def test_presets_load_with_paper_values():
     assert paper.scene.camera.linear_probability == 0.6
     assert paper.tracks.num_tracks == 2048
     assert paper.events.contrast_pos == (0.16, 0.34) == paper.events.contrast_neg
-    assert paper.upsample.interpolator == "rife"
+    assert paper.upsample.interpolator == "exact"
     assert load_config("smoke").render.width < load_config("preview").render.width < 512
 
 
@@ -52,7 +52,7 @@ def test_config_file_and_json_round_trip(tmp_path):
     ("events.contrast_pos=[0.3, 0.2]", "events.contrast_pos", "min 0.3 > max 0.2"),
     ("events.contrast_neg=[0.0, 0.2]", "events.contrast_neg", "must be > 0"),
     ("scene.object_scale=[1]", "scene.object_scale", "a list of 2"),
-    ("upsample.interpolator=cubic", "upsample.interpolator", "'rife', 'flow' or 'linear'"),
+    ("upsample.interpolator=cubic", "upsample.interpolator", "'exact', 'rife', 'flow' or 'linear'"),
     ("scene.asset_sources=[\"nasa\"]", "scene.asset_sources", "unknown source"),
 ])
 def test_bad_values_name_the_key(override, key, hint):
