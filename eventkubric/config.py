@@ -160,10 +160,10 @@ class SceneConfig:
 class PhysicsConfig:
     """Stage 2: PyBullet stepping and contact parameters (Kubric MOVi-F values)."""
 
-    step_hz: float = 240.0
+    step_hz: float = 240.0  # fixed for every render.fps; frame poses are interpolated between steps
     gravity: float = -10.0
-    settle_frames: int = 100  # at least this long (Kubric's fixed settle) ...
-    settle_max_frames: int = 400  # ... then on until every static object is slower than rest_speed
+    settle_seconds: float = 2.0  # at least this long (Kubric's fixed settle) ...
+    settle_max_seconds: float = 8.0  # ... then on until every static object is slower than rest_speed
     rest_speed: float = 0.02  # m/s
     floor_friction: float = 0.3
     floor_restitution: float = 0.5
@@ -176,20 +176,20 @@ class PhysicsConfig:
     def check(self, key: str) -> None:
         check_positive(f"{key}.step_hz", self.step_hz)
         check_positive(f"{key}.max_speed", self.max_speed)
-        if self.settle_frames < 0:
-            fail(f"{key}.settle_frames", "must be >= 0")
-        if self.settle_max_frames < self.settle_frames:
-            fail(f"{key}.settle_max_frames", f"must be >= settle_frames ({self.settle_frames}), "
-                  f"got {self.settle_max_frames}")
+        if self.settle_seconds < 0:
+            fail(f"{key}.settle_seconds", "must be >= 0")
+        if self.settle_max_seconds < self.settle_seconds:
+            fail(f"{key}.settle_max_seconds", f"must be >= settle_seconds ({self.settle_seconds}), "
+                  f"got {self.settle_max_seconds}")
         if self.rest_speed < 0:
-            fail(f"{key}.rest_speed", "must be >= 0 (0 settles for exactly settle_frames)")
+            fail(f"{key}.rest_speed", "must be >= 0 (0 settles for exactly settle_seconds)")
 
 
 @dataclass
 class UpsampleConfig:
     """Stage 4: adaptive temporal upsampling."""
 
-    interpolator: str = "rife"  # rife | flow | linear
+    interpolator: str = "rife"  # rife | exact | flow | linear
     max_motion_px: float = 1.0
     max_subframes: int = 64
     device: str = "auto"
@@ -203,8 +203,8 @@ class UpsampleConfig:
             fail(f"{key}.rife_mode", f"must be 'midpoint' or 'per_frame', got '{self.rife_mode}'")
         if self.rife_scale not in (0.25, 0.5, 1.0, 2.0, 4.0):
             fail(f"{key}.rife_scale", f"must be one of 0.25, 0.5, 1, 2, 4, got {self.rife_scale}")
-        if self.interpolator not in ("rife", "flow", "linear"):
-            fail(f"{key}.interpolator", f"must be 'rife', 'flow' or 'linear', got '{self.interpolator}'")
+        if self.interpolator not in ("exact", "rife", "flow", "linear"):
+            fail(f"{key}.interpolator", f"must be 'exact', 'rife', 'flow' or 'linear', got '{self.interpolator}'")
         check_positive(f"{key}.max_motion_px", self.max_motion_px)
         check_positive(f"{key}.max_subframes", self.max_subframes)
         check_positive(f"{key}.batch_size", self.batch_size)

@@ -8,7 +8,7 @@ import torch
 
 from eventkubric.config import UpsampleConfig
 from eventkubric.upsample.evaluate import doubled_pair
-from eventkubric.upsample.interpolators import make_interpolator
+from eventkubric.upsample.registry import make_interpolator
 from eventkubric.upsample.synthetic import sliding_square
 
 
@@ -19,7 +19,8 @@ def pair():
     return doubled_pair(scene, 0)[0]
 
 
-@pytest.mark.parametrize("name, mode", [("rife", "midpoint"), ("rife", "per_frame"), ("flow", "midpoint")])
+@pytest.mark.parametrize("name, mode", [("rife", "midpoint"), ("rife", "per_frame"), ("flow", "midpoint"),
+                                        ("exact", "midpoint")])
 def test_output_is_bit_identical_whatever_the_callers_thread_count(pair, name, mode):
     cfg = UpsampleConfig(device="cpu", rife_mode=mode)
     before = torch.get_num_threads()
