@@ -10,6 +10,8 @@ import argparse
 import importlib
 import json
 
+from eventkubric import crash
+
 STAGES = {
     "scene": "eventkubric.scene.bench",
     "render": "eventkubric.render.bench",
@@ -20,6 +22,7 @@ STAGES = {
     "determinism": "eventkubric.determinism_bench",
     "loader": "eventkubric.data.bench",
     "tracker": "eventkubric.tracker.bench",
+    "stress": "eventkubric.stress",
 }
 
 
@@ -31,6 +34,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    crash.mark_stage(f"bench {args.stage}")
     module = importlib.import_module(STAGES[args.stage])
     result = module.run_benchmark(quick=args.quick)
     text = json.dumps(result, indent=2, sort_keys=True)

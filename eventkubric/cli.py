@@ -25,24 +25,30 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "prepare-assets": ("eventkubric.scene.warm_cache", "prepare every asset of the configured sources"),
     "install-weights": ("eventkubric.upsample.weights", "fetch and verify the RIFE weights"),
 }
+# Commands that render and run torch in one process: run in a child, so a native crash names its stage.
+ISOLATED = {"render", "bench"}
 
 
-def _run_command(module_name: str, prog: str, argv: list[str]) -> int:
+def _run_command(module_name: str, prog: str, argv: list[str], isolated: bool = False) -> int:
     module = importlib.import_module(module_name)
     summary = " ".join((module.__doc__ or "").strip().split("\n\n")[0].split())
     parser = argparse.ArgumentParser(prog=prog, description=summary)
     module.configure(parser)
     args = parser.parse_args(argv)
+    if isolated:
+        from eventkubric.isolated_command import run_isolated
+
+        return run_isolated(module_name, args, prog, _guarded)
     return int(module.run(args) or 0)
 
 
 def _guarded(call) -> int:
-    """Turn the project's own errors into one line on stderr and exit status 2."""
+    """Turn the project's own errors into one line on stderr and exit status 2 (1 for a native crash)."""
     try:
         return call()
     except EventKubricError as exc:
         print(f"eventkubric: error: {exc}", file=sys.stderr)
-        return 2
+        return exc.exit_status
     except KeyboardInterrupt:
         print("eventkubric: interrupted", file=sys.stderr)
         return 130
@@ -65,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return 2
     module_name, _ = COMMANDS[name]
-    return _guarded(lambda: _run_command(module_name, f"eventkubric {name}", argv[1:]))
+    return _guarded(lambda: _run_command(module_name, f"eventkubric {name}", argv[1:], name in ISOLATED))
 
 
 def gen_main(argv: list[str] | None = None) -> int:

@@ -4,6 +4,14 @@
 class EventKubricError(Exception):
     """Base of every error a user can cause and fix (bad config, missing file, ...)."""
 
+    exit_status = 2  # what the CLI returns for it: bad input
+
+
+class NativeCrashError(EventKubricError):
+    """A child process doing a command's work died by a signal (segfault, abort, OOM kill): not bad input."""
+
+    exit_status = 1
+
 
 class ConfigError(EventKubricError):
     """A configuration key is unknown, mistyped or holds an impossible value."""

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from eventkubric.atomic import remove_stale_partials
-from eventkubric.backends import import_ray, run_pool, run_ray, run_serial
+from eventkubric.backends import import_ray, run_pool, run_ray
 from eventkubric.config import Config, add_config_arguments, config_from_args
 from eventkubric.dataset.manifest import identity, read_manifest, split_of, write_manifest
 from eventkubric.dataset.sample import (FAILED_DIR, LOG_FILE, MANIFEST, SAMPLES_DIR, SPLITS_DIR, STAGE_LOG,
@@ -219,8 +219,6 @@ def generate(plan: Plan) -> int:
     try:
         if plan.backend == "ray":
             run_ray(jobs, plan.ray_address, plan.threads, retries, progress)
-        elif plan.workers == 1:
-            run_serial(jobs, plan.threads, progress)
         else:
             run_pool(jobs, plan.workers, plan.threads, retries, progress)
     finally:

@@ -22,7 +22,7 @@ from typing import Any, Iterator
 import h5py
 import numpy as np
 
-from eventkubric import __version__
+from eventkubric import __version__, crash
 from eventkubric.config import ANNOTATIONS, Config, config_from_dict
 from eventkubric.dataset.h5io import FORMAT_VERSION
 from eventkubric.dataset.manifest import failure_path
@@ -45,7 +45,9 @@ class SampleJob:
     config: dict[str, Any]  # the dataset's config (Config.to_dict()), stored in the sample's attrs
     split: str
     threads: int  # CPU threads this task may use (renderer, torch)
-    first_attempt: int = 0  # > 0 when an earlier worker process died on this sample
+    first_attempt: int = 0  # the attempt (so the seed) to start at: > 0 to remake a sample of a later seed
+    crashes: int = 0  # how many child processes died on this sample so far (each costs one retry)
+    errors: tuple[str, ...] = ()  # what those crashes were, for the failure record
 
 
 @dataclass
@@ -91,10 +93,12 @@ class TimedIterator:
 
     def __next__(self) -> Any:
         start = time.perf_counter()
+        crash.mark_stage("upsample")
         try:
             return next(self.iterator)
         finally:
             self.seconds += time.perf_counter() - start
+            crash.mark_stage("events")
 
 
 @contextmanager
@@ -130,39 +134,43 @@ def build_sample(cfg: Config, dataset_cfg: dict[str, Any], index: int, seed: int
 
     _set_threads(cfg.render.threads)
     timings: dict[str, float] = {}
-    clock = time.perf_counter()
+    clock, current = time.perf_counter(), ""
 
-    def lap(stage: str) -> None:
-        nonlocal clock
+    def enter(stage: str) -> None:
+        """Time the stage that just ended and mark the next one (named if the process crashes in it)."""
+        nonlocal clock, current
         now = time.perf_counter()
-        timings[stage] = timings.get(stage, 0.0) + now - clock
-        clock = now
+        if current:
+            timings[current] = timings.get(current, 0.0) + now - clock
+        clock, current = now, stage
+        crash.mark_stage(stage)
 
+    enter("scene")
     spec = sample_scene(cfg, seed, index)
-    lap("scene")
+    enter("simulate")
     trajectories = simulate(spec, cfg)
-    lap("simulate")
+    enter("render")
     packed = work / "packed.h5"
     with h5py.File(work / "work.h5", "w") as h5:
         render_sample(spec, trajectories, cfg, h5)
-        lap("render")
+        enter("events")
         events_rng = stage_rng(seed, index, "events")
         c_pos, c_neg = sample_thresholds(events_rng, cfg.events)
         frames = TimedIterator(upsample_frames(h5["frames"], cfg))
         num_events = write_events(frames, h5, cfg.events, c_pos, c_neg, events_rng)
-        lap("events")
+        enter("tracks")
         timings["upsample"] = frames.seconds
         timings["events"] -= frames.seconds
         write_tracks(h5, compute_tracks(h5, cfg.tracks, stage_rng(seed, index, "tracks")),
                      cfg.output.compression_level)
-        lap("tracks")
+        enter("pack")
         drop = [f"frames/{name}" for name in ANNOTATIONS if name not in cfg.output.annotations]
         attrs = {"format_version": FORMAT_VERSION, "eventkubric_version": __version__, "index": index,
                  "seed": seed, "dataset_seed": cfg.dataset.seed, "attempt": attempt, "split": split,
                  "config": json.dumps(dataset_cfg, sort_keys=True), "num_events": int(num_events),
                  "contrast_threshold_pos": float(c_pos), "contrast_threshold_neg": float(c_neg)}
         pack(h5, packed, drop, attrs)
-    lap("pack")
+    enter("")
     with h5py.File(packed, "r+") as out:
         out.attrs["timings"] = json.dumps(timings, sort_keys=True)
     return packed, timings
@@ -182,13 +190,13 @@ def generate_sample(job: SampleJob) -> SampleOutcome:
     cfg = config_from_dict(job.config)
     cfg.render.threads = job.threads
     max_retries = cfg.dataset.max_retries
-    outcome = SampleOutcome(job.index, "failed")
+    outcome = SampleOutcome(job.index, "failed", attempts=len(job.errors))  # crashes were logged already
     work = root / WORK_DIR / sample_name(job.index)
     with sample_lock(root, job.index):
         if sample_path(root, job.index).exists():
             shutil.rmtree(work, ignore_errors=True)
             return replace(outcome, status="exists")
-        for attempt in range(job.first_attempt, max_retries + 1):
+        for attempt in range(job.first_attempt, max(job.first_attempt + 1, max_retries + 1 - job.crashes)):
             seed = attempt_seed(cfg.dataset.seed, job.index, attempt)
             shutil.rmtree(work, ignore_errors=True)
             work.mkdir(parents=True)
@@ -212,7 +220,7 @@ def generate_sample(job: SampleJob) -> SampleOutcome:
             outcome.status = "done"
             break
         else:
-            record_failure(root, job.index, outcome.errors)
+            record_failure(root, job.index, [*job.errors, *outcome.errors])
         shutil.rmtree(work, ignore_errors=True)
     outcome.seconds = time.perf_counter() - started
     return outcome

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from eventkubric.atomic import atomic_path
 from eventkubric.config import add_config_arguments, config_from_args
+from eventkubric.crash import mark_stage
 from eventkubric.errors import ConfigError, DatasetError
 
 SAMPLE_NAME = "sample_000000.h5"
@@ -39,13 +40,16 @@ def run(args: argparse.Namespace) -> int:
     from eventkubric.scene import sample_scene, simulate
 
     started = time.perf_counter()
+    mark_stage("scene")
     spec = sample_scene(cfg, seed, 0)
+    mark_stage("simulate")
     traj = simulate(spec, cfg)
     simulated = time.perf_counter() - started
     out.mkdir(parents=True, exist_ok=True)
     final = out / SAMPLE_NAME
     with atomic_path(final) as partial, h5py.File(partial, "w") as h5file:
         h5file.attrs.update({"seed": seed, "index": 0, "config": cfg.to_json()})
+        mark_stage("render")
         timings = render_sample(spec, traj, cfg, h5file, preview_dir=out / "previews")
     timings["scene_and_simulate_s"] = simulated
     print(f"wrote {final} ({spec.num_frames} frames of {spec.camera.width}x{spec.camera.height}, "
