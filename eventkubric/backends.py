@@ -31,7 +31,7 @@ def _crashed(job: SampleJob, max_retries: int, reason: str) -> tuple[SampleJob |
         return replace(job, crashes=job.crashes + 1, errors=errors), None
     log.warning("sample %06d: %s", job.index, error)
     record_failure(Path(job.root), job.index, list(errors))
-    return None, SampleOutcome(job.index, "failed", attempts=len(errors), errors=[error])
+    return None, SampleOutcome(job.index, "failed", attempts=len(errors))  # its errors are logged above
 
 
 def run_pool(jobs: Iterable[SampleJob], workers: int, threads: int, max_retries: int,

@@ -51,8 +51,10 @@ def _maybe_crash(name: str, spec: str) -> None:
             os.close(os.open(Path(folder) / f"crash-{k}", os.O_CREAT | os.O_EXCL | os.O_WRONLY))
         except FileExistsError:
             continue
-        signal.signal(getattr(signal, signal_name), signal.SIG_DFL)
-        os.kill(os.getpid(), getattr(signal, signal_name))
+        number = getattr(signal, signal_name)
+        if number != signal.SIGKILL:  # a handler (e.g. faulthandler's) would not let it end the process
+            signal.signal(number, signal.SIG_DFL)
+        os.kill(os.getpid(), number)
         signal.pause()  # a signal that does not end the process at once (none of those used) waits here
 
 

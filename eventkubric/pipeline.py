@@ -23,12 +23,12 @@ from eventkubric.atomic import remove_stale_partials
 from eventkubric.backends import import_ray, run_pool, run_ray
 from eventkubric.config import Config, add_config_arguments, config_from_args
 from eventkubric.dataset.manifest import identity, read_manifest, split_of, write_manifest
-from eventkubric.dataset.sample import (FAILED_DIR, LOG_FILE, MANIFEST, SAMPLES_DIR, SPLITS_DIR, STAGE_LOG,
-                                        WORK_DIR, list_samples, sample_name, sample_path)
+from eventkubric.dataset.sample import (DAMAGED_DIR, FAILED_DIR, LOG_FILE, MANIFEST, SAMPLES_DIR, SPLITS_DIR,
+                                        STAGE_LOG, WORK_DIR, list_samples, sample_name, sample_path)
 from eventkubric.errors import ConfigError, DatasetError, EventKubricError
 from eventkubric.pipeline_task import SampleJob, SampleOutcome
 
-OWN_ENTRIES = (SAMPLES_DIR, WORK_DIR, FAILED_DIR, SPLITS_DIR, MANIFEST, LOG_FILE, STAGE_LOG)
+OWN_ENTRIES = (SAMPLES_DIR, WORK_DIR, FAILED_DIR, DAMAGED_DIR, SPLITS_DIR, MANIFEST, LOG_FILE, STAGE_LOG)
 log = logging.getLogger("eventkubric.gen")
 
 

@@ -24,6 +24,7 @@ import numpy as np
 
 from eventkubric import __version__, crash
 from eventkubric.config import ANNOTATIONS, Config, config_from_dict
+from eventkubric.dataset.digest import content_digests
 from eventkubric.dataset.h5io import FORMAT_VERSION
 from eventkubric.dataset.manifest import failure_path
 from eventkubric.dataset.sample import (STAGE_LOG, WORK_DIR, pack, publish, sample_name, sample_path,
@@ -173,6 +174,7 @@ def build_sample(cfg: Config, dataset_cfg: dict[str, Any], index: int, seed: int
     enter("")
     with h5py.File(packed, "r+") as out:
         out.attrs["timings"] = json.dumps(timings, sort_keys=True)
+        out.attrs["content_sha256"] = json.dumps(content_digests(out), sort_keys=True)
     return packed, timings
 
 

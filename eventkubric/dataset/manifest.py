@@ -79,7 +79,9 @@ def read_failures(root: str | Path) -> dict[str, Any]:
     return records
 
 
-def _sample_entry(path: Path) -> dict[str, Any]:
+def _sample_entry(path: Path, previous: dict[str, Any]) -> dict[str, Any]:
+    """What the manifest says of one sample; for a file that became unreadable, the seed and content
+    digests recorded while it was intact are kept, so `validate --repair` can remake and check it."""
     try:
         with open_sample(path) as h5:
             return {
@@ -89,14 +91,20 @@ def _sample_entry(path: Path) -> dict[str, Any]:
                 "tracks": int(h5["tracks/points"].shape[0]) if "tracks/points" in h5 else 0,
                 "file_bytes": path.stat().st_size,
                 "timings": json.loads(h5.attrs.get("timings", "{}")),
+                "content_sha256": json.loads(h5.attrs.get("content_sha256", "{}")),
             }
     except (SampleError, OSError, KeyError, ValueError) as exc:
-        return {"unreadable": str(exc)}
+        kept = {key: previous[key] for key in ("seed", "content_sha256") if key in previous}
+        return {"unreadable": str(exc), **kept}
 
 
 def write_manifest(root: str | Path, cfg: Config, num_samples: int, status: str = "") -> dict[str, Any]:
     """Rebuild dataset.json and splits/*.txt from the samples and failure records under `root`."""
     root = Path(root)
+    try:
+        previous = (read_manifest(root) or {}).get("samples", {})
+    except DatasetError:
+        previous = {}
     assignment = split_of(num_samples, cfg.dataset.seed, cfg.dataset.split_fractions)
     present = {i: p for i, p in list_samples(root).items() if i < num_samples}
     failures = {k: v for k, v in read_failures(root).items()
@@ -114,7 +122,7 @@ def write_manifest(root: str | Path, cfg: Config, num_samples: int, status: str 
         "counts": {"samples": len(present), "failed": len(failures), "missing": missing,
                    **{s: len(v) for s, v in splits.items()}},
         "splits": splits,
-        "samples": {path.stem: _sample_entry(path) for path in present.values()},
+        "samples": {path.stem: _sample_entry(path, previous.get(path.stem, {})) for path in present.values()},
         "failed": failures,
     }
     (root / SPLITS_DIR).mkdir(exist_ok=True)

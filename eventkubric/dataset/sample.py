@@ -20,6 +20,7 @@ from eventkubric.errors import SampleError
 SAMPLES_DIR = "samples"
 WORK_DIR = "work"
 FAILED_DIR = "failed"
+DAMAGED_DIR = "damaged"  # samples that failed validation, moved aside by `validate --repair`
 SPLITS_DIR = "splits"
 MANIFEST = "dataset.json"
 LOG_FILE = "gen.log"

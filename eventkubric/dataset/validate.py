@@ -65,17 +65,36 @@ def format_table(reports: list[SampleReport]) -> str:
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("path", help="dataset folder (made by eventkubric-gen) or one sample .h5 file")
+    parser.add_argument("--repair", action="store_true",
+                        help="move failing samples to DIR/damaged/, regenerate them with their recorded seed "
+                             "and check they reproduce their recorded content, then validate again")
+
+
+def _check(path: Path) -> tuple[list[SampleReport], list[str]]:
+    if path.is_file():
+        return [check_sample(path)], []
+    if (path / MANIFEST).is_file() or (path / SAMPLES_DIR).is_dir():
+        reports = [check_sample(p) for p in list_samples(path).values()]
+        return reports, check_dataset(path, reports)
+    raise DatasetError(f"'{path}' is neither a sample file nor a dataset folder with {MANIFEST}")
 
 
 def run(args: argparse.Namespace) -> int:
     path = Path(args.path)
-    if path.is_file():
-        reports, dataset_problems = [check_sample(path)], []
-    elif (path / MANIFEST).is_file() or (path / SAMPLES_DIR).is_dir():
-        reports = [check_sample(p) for p in list_samples(path).values()]
-        dataset_problems = check_dataset(path, reports)
-    else:
-        raise DatasetError(f"'{path}' is neither a sample file nor a dataset folder with {MANIFEST}")
+    if args.repair and not path.is_dir():
+        raise DatasetError(f"--repair needs a dataset folder, not '{path}'")
+    reports, dataset_problems = _check(path)
+    status = _print(reports, dataset_problems)
+    if not args.repair or status == 0:
+        return status
+    from eventkubric.repair import repair
+
+    repaired = repair(path, reports)
+    print("after repair:")
+    return max(repaired, _print(*_check(path)))
+
+
+def _print(reports: list[SampleReport], dataset_problems: list[str]) -> int:
     print(format_table(reports))
     for problem in dataset_problems:
         print(f"dataset: FAIL: {problem}")
