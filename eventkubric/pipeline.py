@@ -206,6 +206,15 @@ def run(args: argparse.Namespace) -> int:
         handler.close()
 
 
+def finish_manifest(root: Path, cfg: Config, num_samples: int) -> dict:
+    """Rewrite dataset.json from disk at the end of a run; a complete dataset keeps no work/ folder."""
+    manifest = write_manifest(root, cfg, num_samples)
+    log.info("manifest: %s", json.dumps(manifest["counts"], sort_keys=True))
+    if manifest["status"] == "complete":
+        shutil.rmtree(root / WORK_DIR, ignore_errors=True)
+    return manifest
+
+
 def generate(plan: Plan) -> int:
     existing = list_samples(plan.root)
     todo = [i for i in plan.indices if i not in existing]
@@ -223,10 +232,7 @@ def generate(plan: Plan) -> int:
             run_pool(jobs, plan.workers, plan.threads, retries, progress)
     finally:
         progress.bar.close()
-        manifest = write_manifest(plan.root, plan.cfg, plan.num_samples)
-        log.info("manifest: %s", json.dumps(manifest["counts"], sort_keys=True))
-    if manifest["status"] == "complete":
-        shutil.rmtree(plan.root / WORK_DIR, ignore_errors=True)
+        manifest = finish_manifest(plan.root, plan.cfg, plan.num_samples)
     failed = progress.counts["failed"]
     missing = [i for i in plan.indices if not sample_path(plan.root, i).exists()]
     print(f"eventkubric-gen: {progress.counts['done']} made, {len(plan.indices) - len(todo)} already there, "

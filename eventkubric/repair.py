@@ -17,9 +17,10 @@ from typing import Any
 from eventkubric.backends import run_pool
 from eventkubric.config import config_from_dict
 from eventkubric.dataset.checks import SampleReport
-from eventkubric.dataset.manifest import read_manifest, split_of, write_manifest
+from eventkubric.dataset.manifest import read_manifest, split_of
 from eventkubric.dataset.sample import DAMAGED_DIR, MANIFEST, open_sample, sample_index, sample_path
 from eventkubric.errors import DatasetError, SampleError
+from eventkubric.pipeline import finish_manifest
 from eventkubric.pipeline_task import SampleJob, SampleOutcome, attempt_seed
 
 
@@ -88,7 +89,7 @@ def repair(root: Path, reports: list[SampleReport]) -> int:
                               first_attempt=attempt))
     outcomes: dict[int, SampleOutcome] = {}
     run_pool(jobs, 1, threads, cfg.dataset.max_retries, lambda o: outcomes.setdefault(o.index, o))
-    write_manifest(root, cfg, num_samples)
+    finish_manifest(root, cfg, num_samples)
     return 0 if all([_verdict(root, job, outcomes.get(job.index), expected[job.index]) for job in jobs]) else 1
 
 
