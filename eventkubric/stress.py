@@ -9,6 +9,8 @@ checks on (`MALLOC_CHECK_=3`, `MALLOC_PERTURB_`), and changes one suspect at a t
 - `torch_first`     torch and its OpenMP pool initialised before Blender is imported (the other order)
 - `omp_active`      OpenMP threads spin while idle (OMP_WAIT_POLICY=ACTIVE) instead of sleeping
 - `no_torch`        the linear interpolator: the network never runs (torch out of the process's work)
+- `denoise`         Cycles' OIDN denoiser on (off in smoke), so OIDN and torch share the process
+- `bench_size`      the `bench upsample` throughput render: 256x256, 2 frames, 4 spp, denoised
 
 A variant's process prints one line per finished round; the driver reports the rounds done, how the
 process ended (exit status or signal) and the OpenMP runtimes it had mapped.
@@ -33,6 +35,15 @@ VARIANTS: dict[str, dict[str, str]] = {
     "torch_first": {},
     "omp_active": {"OMP_WAIT_POLICY": "ACTIVE"},
     "no_torch": {},
+    "denoise": {},
+    "bench_size": {},
+}
+# Config changes of a variant (after the preset is loaded).
+OVERRIDES: dict[str, dict[str, object]] = {
+    "no_torch": {"upsample.interpolator": "linear"},
+    "denoise": {"render.denoise": True},
+    "bench_size": {"render.width": 256, "render.height": 256, "render.num_frames": 2, "render.samples": 4,
+                   "render.denoise": True},
 }
 HEAP_CHECKS = {"MALLOC_CHECK_": "3", "MALLOC_PERTURB_": "165"}
 OPENMP_LIBRARIES = ("libgomp", "libiomp", "libomp")
@@ -55,8 +66,9 @@ def loop(variant: str, rounds: int, preset: str) -> None:
     from eventkubric.pipeline_task import build_sample
 
     cfg = load_config(preset)
-    if variant == "no_torch":
-        cfg.upsample.interpolator = "linear"
+    for key, value in OVERRIDES.get(variant, {}).items():
+        section, name = key.split(".")
+        setattr(getattr(cfg, section), name, value)
     with tempfile.TemporaryDirectory(prefix="eventkubric-stress-") as tmp:
         for k in range(rounds):
             cfg.render.threads = 1 + k % 2 if variant == "threads_change" else 2
