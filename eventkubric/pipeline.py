@@ -20,15 +20,15 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from eventkubric.atomic import remove_stale_partials
-from eventkubric.backends import import_ray, run_pool, run_ray, run_serial
+from eventkubric.backends import import_ray, run_pool, run_ray
 from eventkubric.config import Config, add_config_arguments, config_from_args
 from eventkubric.dataset.manifest import identity, read_manifest, split_of, write_manifest
-from eventkubric.dataset.sample import (FAILED_DIR, LOG_FILE, MANIFEST, SAMPLES_DIR, SPLITS_DIR, STAGE_LOG,
-                                        WORK_DIR, list_samples, sample_name, sample_path)
+from eventkubric.dataset.sample import (DAMAGED_DIR, FAILED_DIR, LOG_FILE, MANIFEST, SAMPLES_DIR, SPLITS_DIR,
+                                        STAGE_LOG, WORK_DIR, list_samples, sample_name, sample_path)
 from eventkubric.errors import ConfigError, DatasetError, EventKubricError
 from eventkubric.pipeline_task import SampleJob, SampleOutcome
 
-OWN_ENTRIES = (SAMPLES_DIR, WORK_DIR, FAILED_DIR, SPLITS_DIR, MANIFEST, LOG_FILE, STAGE_LOG)
+OWN_ENTRIES = (SAMPLES_DIR, WORK_DIR, FAILED_DIR, DAMAGED_DIR, SPLITS_DIR, MANIFEST, LOG_FILE, STAGE_LOG)
 log = logging.getLogger("eventkubric.gen")
 
 
@@ -206,6 +206,15 @@ def run(args: argparse.Namespace) -> int:
         handler.close()
 
 
+def finish_manifest(root: Path, cfg: Config, num_samples: int) -> dict:
+    """Rewrite dataset.json from disk at the end of a run; a complete dataset keeps no work/ folder."""
+    manifest = write_manifest(root, cfg, num_samples)
+    log.info("manifest: %s", json.dumps(manifest["counts"], sort_keys=True))
+    if manifest["status"] == "complete":
+        shutil.rmtree(root / WORK_DIR, ignore_errors=True)
+    return manifest
+
+
 def generate(plan: Plan) -> int:
     existing = list_samples(plan.root)
     todo = [i for i in plan.indices if i not in existing]
@@ -219,16 +228,11 @@ def generate(plan: Plan) -> int:
     try:
         if plan.backend == "ray":
             run_ray(jobs, plan.ray_address, plan.threads, retries, progress)
-        elif plan.workers == 1:
-            run_serial(jobs, plan.threads, progress)
         else:
             run_pool(jobs, plan.workers, plan.threads, retries, progress)
     finally:
         progress.bar.close()
-        manifest = write_manifest(plan.root, plan.cfg, plan.num_samples)
-        log.info("manifest: %s", json.dumps(manifest["counts"], sort_keys=True))
-    if manifest["status"] == "complete":
-        shutil.rmtree(plan.root / WORK_DIR, ignore_errors=True)
+        manifest = finish_manifest(plan.root, plan.cfg, plan.num_samples)
     failed = progress.counts["failed"]
     missing = [i for i in plan.indices if not sample_path(plan.root, i).exists()]
     print(f"eventkubric-gen: {progress.counts['done']} made, {len(plan.indices) - len(todo)} already there, "
