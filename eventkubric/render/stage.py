@@ -24,12 +24,16 @@ def sampling_seed(spec: SceneSpec) -> int:
 
 
 def render_sample(spec: SceneSpec, traj: Trajectories, cfg: Config, h5file: h5py.File,
-                  preview_dir: str | Path | None = None, annotations: bool = True) -> dict:
+                  preview_dir: str | Path | None = None, annotations: bool = True, beauty: bool = True,
+                  cycles_seed: int | None = None) -> dict:
     """Render every frame of `spec` and write `frames/*`, `camera/*`, `objects/*` and attrs to `h5file`.
 
     Each frame is rendered twice: the beauty (cfg.render.samples, filtered, denoised if asked) and a
     1-sample data render for the annotation passes. `annotations=False` skips the data render (and leaves
     the annotation datasets at their fill values); it exists for the benchmark's beauty-only baseline.
+    `beauty=False` skips the beauty render (radiance and rgb left at zero) and `cycles_seed` replaces the
+    sample's sampling seed: the fidelity bench takes keyframe images from its dense render, and measures
+    render noise against a second dense render with another seed.
     With `preview_dir`, PNG previews of every frame are written there (`eventkubric render` does;
     `eventkubric-gen` does not: `eventkubric preview` shows any sample).
     Returns wall and CPU seconds per phase (build, beauty, data, write) and the device used.
@@ -38,17 +42,23 @@ def render_sample(spec: SceneSpec, traj: Trajectories, cfg: Config, h5file: h5py
     with clock("build"):
         scene = blender_scene.build_scene(spec, traj)  # validates inputs and assets before anything is written
         size = (spec.camera.width, spec.camera.height)
-        device = engine.configure_engine(scene, cfg.render, size, sampling_seed(spec))
+        seed = sampling_seed(spec) if cycles_seed is None else cycles_seed
+        device = engine.configure_engine(scene, cfg.render, size, seed)
         writer = FrameWriter(h5file, spec, traj, cfg.output.compression_level)
         rays = passes.ray_lengths(np.asarray(traj.intrinsics, dtype=np.float64), *size)
         blank = _blank_annotations(spec)
+        blank_beauty = {"radiance": np.zeros((size[1], size[0], 3), np.float16),
+                        "rgb": np.zeros((size[1], size[0], 3), np.uint8)}
     with tempfile.TemporaryDirectory(prefix="eventkubric_render_") as tmp:
         beauty_path, data_path = Path(tmp) / "beauty.exr", Path(tmp) / "data.exr"
         for k in range(spec.num_frames):
             scene.frame_set(blender_scene.blender_frame(k))
             with clock("beauty"):
-                engine.use_beauty(scene, cfg.render)
-                arrays = passes.beauty_frame(engine.render_to(scene, beauty_path))
+                if beauty:
+                    engine.use_beauty(scene, cfg.render)
+                    arrays = passes.beauty_frame(engine.render_to(scene, beauty_path))
+                else:
+                    arrays = dict(blank_beauty)
             with clock("data"):
                 if annotations:
                     engine.use_data(scene)

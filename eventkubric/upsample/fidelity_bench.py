@@ -1,12 +1,15 @@
 """`eventkubric bench fidelity`: the events of upsampled keyframes against those of a dense render.
 
-Each bench scene (preview preset; linear and panning camera; dynamic objects) is rendered twice: the
-keyframes at 48 fps and the truth at 8x the rate over the same duration (motion is a function of time, so
-keyframe k is dense frame 8k, bit for bit). Every interpolator/mode upsamples the keyframes as the pipeline
+Each bench scene (preview preset; linear and panning camera; dynamic objects) is rendered at 8x the
+keyframe rate over the same duration: the truth. Motion is a function of time, so keyframe k is dense
+frame 8k bit for bit; only the keyframes' flows and depth need a render of their own, a 1-sample data
+render at 48 fps (`keyframes_from_dense`). Every interpolator/mode upsamples the keyframes as the pipeline
 does and the event simulator (the sample's own thresholds) runs over that stream; it also runs over the
-dense frames, whose events are the truth (`fidelity.event_fidelity`). Images are scored at t = j/8 against
-dense frame 8k + j. Seconds per output frame are the upsampler's alone; `upsample_share_of_render` puts
-the whole upsampling of an interval beside the rendering of one keyframe.
+dense frames, whose events are the truth (`fidelity.event_fidelity`). The dense render carries its own
+sampling noise, which changes wherever the image moves and which no interpolation can reproduce: a second
+dense render with another sampling seed, scored like a variant, is the `noise_floor`. Images are scored at
+t = j/8 against dense frame 8k + j. Seconds per output frame are the upsampler's alone;
+`upsample_share_of_render` puts the whole upsampling of an interval beside the rendering of one frame.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ import copy
 import tempfile
 import time
 from pathlib import Path
+from typing import Mapping
 
 import h5py
 import hdf5plugin  # noqa: F401  (the sample file's Blosc filter)
@@ -41,10 +45,11 @@ VARIANTS = {"rife_midpoint": {"interpolator": "rife", "rife_mode": "midpoint"},
             "rife_per_frame": {"interpolator": "rife", "rife_mode": "per_frame"},
             "flow": {"interpolator": "flow"},
             "linear": {"interpolator": "linear"}}
+RESEEDED_CYCLES_SEED = 2**31 - 2  # any seed but the scene's: the noise-floor render's other noise
 
 
-def render_clip(cfg: Config, path: Path, seed: int, fps: float, num_frames: int) -> float:
-    """Render scene `seed` at `fps`; returns seconds per rendered frame."""
+def render_clip(cfg: Config, path: Path, seed: int, fps: float, num_frames: int, **options) -> float:
+    """Render scene `seed` at `fps` (`options` go to `render_sample`); returns seconds per rendered frame."""
     from eventkubric.render import render_sample
     from eventkubric.scene import sample_scene, simulate
 
@@ -52,7 +57,22 @@ def render_clip(cfg: Config, path: Path, seed: int, fps: float, num_frames: int)
     cfg.render.fps, cfg.render.num_frames = fps, num_frames
     spec = sample_scene(cfg, seed, 0)
     with h5py.File(path, "w") as h5file:
-        return render_sample(spec, simulate(spec, cfg), cfg, h5file)["seconds_per_frame"]
+        return render_sample(spec, simulate(spec, cfg), cfg, h5file, **options)["seconds_per_frame"]
+
+
+def keyframes_from_dense(dense: h5py.Group, keys: h5py.Group) -> dict[str, np.ndarray]:
+    """The keyframes: images of dense frames 0, 8, 16, .., flows and depth of the data-only keyframe render.
+
+    Motion is a function of time and the sampling seed is fixed, so keyframe k's beauty render IS dense
+    frame 8k, bit for bit (tested); rendering it again would only cost time. Its flows are not: they point
+    to the next keyframe, not to the next dense frame, hence the cheap 1-sample data render at 48 fps.
+    """
+    frames = {name: np.asarray(keys[name][:]) for name in ("timestamps", "forward_flow", "backward_flow",
+                                                          "depth")}
+    frames["radiance"] = np.asarray(dense["radiance"][::DENSE_FACTOR])
+    if not np.array_equal(np.asarray(dense["timestamps"][::DENSE_FACTOR]), frames["timestamps"]):
+        raise AssertionError("dense frame 8k is not at keyframe k's time: the motion depends on the frame rate")
+    return frames
 
 
 def _events(stream, cfg: Config, seed: int) -> tuple[np.ndarray, float, int]:
@@ -71,26 +91,42 @@ def _events(stream, cfg: Config, seed: int) -> tuple[np.ndarray, float, int]:
         frames += 1
 
 
-def _image_scores(frames: h5py.Group, dense: h5py.Group, cfg: Config) -> dict[str, list[float]]:
-    """PSNR and log-luminance MAE of the interpolated frame at t = j/8 against dense frame 8k + j."""
-    interpolator = make_interpolator(cfg.upsample.interpolator, cfg.upsample)
-    keys, dense_times = read_timestamps(frames), read_timestamps(dense)
+def _dense_rows(k: int) -> np.ndarray:
+    """Dense frames strictly inside keyframe interval k: t = j/8, j = 1..7."""
+    return DENSE_FACTOR * k + np.arange(1, DENSE_FACTOR)
+
+
+def _image_scores(estimates, dense: h5py.Group, intervals: int) -> dict[str, list[float]]:
+    """PSNR and log-luminance MAE per t = j/8 of `estimates` (per interval k: its 7 frames) against the dense
+    frames 8k + j, averaged over the intervals."""
     psnr, mae = np.zeros(DENSE_FACTOR - 1), np.zeros(DENSE_FACTOR - 1)
-    for k in range(len(keys) - 1):
-        pair = _pair(*(read_frame(frames, i, interpolator.needs_depth) for i in (k, k + 1)))
-        rows = DENSE_FACTOR * k + np.arange(1, DENSE_FACTOR)
-        fractions = (dense_times[rows] - keys[k]) / (keys[k + 1] - keys[k])
-        for j, (estimate, row) in enumerate(zip(interpolator(pair, fractions.tolist()), rows)):
+    for k, images in enumerate(estimates):
+        for j, (estimate, row) in enumerate(zip(images, _dense_rows(k))):
             truth = np.asarray(dense["radiance"][row], np.float32)
-            psnr[j] += psnr_srgb(estimate, truth) / (len(keys) - 1)
-            mae[j] += log_luminance_mae(estimate, truth) / (len(keys) - 1)
+            psnr[j] += psnr_srgb(estimate, truth) / intervals
+            mae[j] += log_luminance_mae(estimate, truth) / intervals
     return {"psnr_db_per_t": psnr.round(2).tolist(), "log_luminance_mae_per_t": mae.round(4).tolist()}
 
 
-def score_variant(frames: h5py.Group, dense: h5py.Group, truth: np.ndarray, cfg: Config, seed: int) -> dict:
-    images = _image_scores(frames, dense, cfg)  # also loads the network before the stream is timed
-    events, seconds, count = _events(upsample_frames(frames, cfg), cfg, seed)
+def _interpolated(frames: Mapping[str, np.ndarray], dense: h5py.Group, cfg: Config):
+    """Per keyframe interval, the interpolator's frames at the dense frames' times inside it."""
+    interpolator = make_interpolator(cfg.upsample.interpolator, cfg.upsample)
+    keys, dense_times = read_timestamps(frames), read_timestamps(dense)
+    for k in range(len(keys) - 1):
+        pair = _pair(*(read_frame(frames, i, interpolator.needs_depth) for i in (k, k + 1)))
+        fractions = (dense_times[_dense_rows(k)] - keys[k]) / (keys[k + 1] - keys[k])
+        yield interpolator(pair, fractions.tolist())
+
+
+def _radiance_stream(frames: h5py.Group):
+    return ((int(t), np.asarray(frames["radiance"][i], np.float32)) for i, t in enumerate(read_timestamps(frames)))
+
+
+def score_variant(frames: Mapping[str, np.ndarray], dense: h5py.Group, truth: np.ndarray, cfg: Config,
+                  seed: int) -> dict:
     keys = read_timestamps(frames)
+    images = _image_scores(_interpolated(frames, dense, cfg), dense, len(keys) - 1)  # loads the network
+    events, seconds, count = _events(upsample_frames(frames, cfg), cfg, seed)
     height, width = frames["radiance"].shape[1:3]
     interpolated = count - len(keys)
     result = event_fidelity(events, truth, keys, height, width)
@@ -98,6 +134,19 @@ def score_variant(frames: h5py.Group, dense: h5py.Group, truth: np.ndarray, cfg:
     result["interpolated_frames"] = interpolated
     result["seconds_per_output_frame"] = seconds / max(interpolated, 1)
     result["upsample_seconds_per_interval"] = seconds / (len(keys) - 1)
+    return result
+
+
+def score_noise_floor(reseeded: h5py.Group, dense: h5py.Group, truth: np.ndarray, cfg: Config, seed: int,
+                      key_times: np.ndarray) -> dict:
+    """The same scores for the dense render with another sampling seed: render noise alone, no
+    interpolation. No interpolator can reproduce the truth's own noise, so this is about what is reachable."""
+    events, _, _ = _events(_radiance_stream(reseeded), cfg, seed)
+    height, width = dense["radiance"].shape[1:3]
+    result = event_fidelity(events, truth, key_times, height, width)
+    images = ([np.asarray(reseeded["radiance"][row], np.float32) for row in _dense_rows(k)]
+              for k in range(len(key_times) - 1))
+    result.update(_image_scores(images, dense, len(key_times) - 1))
     return result
 
 
@@ -116,30 +165,46 @@ def default_variant(variants: dict[str, dict]) -> str | None:
                  if all(getattr(defaults, key) == value for key, value in keys.items())), None)
 
 
+def _scene_config(size: int, samples: int, overrides: list[str]) -> Config:
+    return load_config("preview", overrides=[f"render.width={size}", f"render.height={size}",
+                                             f"render.samples={samples}", *overrides])
+
+
+def run_scene(cfg: Config, seed: int, keyframes: int, variants: dict[str, dict], tmp: Path) -> dict:
+    """Render one bench scene (dense truth, reseeded dense, data-only keyframes) and score every variant."""
+    fps, dense_count = cfg.render.fps, DENSE_FACTOR * (keyframes - 1) + 1
+    tmp.mkdir(exist_ok=True)
+    paths = {name: tmp / f"{name}.h5" for name in ("dense", "reseeded", "keys")}
+    render_s = render_clip(cfg, paths["dense"], seed, DENSE_FACTOR * fps, dense_count)
+    render_clip(cfg, paths["reseeded"], seed, DENSE_FACTOR * fps, dense_count, annotations=False,
+                cycles_seed=RESEEDED_CYCLES_SEED)
+    render_clip(cfg, paths["keys"], seed, fps, keyframes, beauty=False)
+    with h5py.File(paths["dense"]) as dense, h5py.File(paths["reseeded"]) as reseeded, \
+            h5py.File(paths["keys"]) as keys:
+        dense_frames = dense["frames"]
+        frames = keyframes_from_dense(dense_frames, keys["frames"])
+        truth, _, _ = _events(_radiance_stream(dense_frames), cfg, seed)
+        scene = {"render_seconds_per_keyframe": render_s,
+                 "noise_floor": score_noise_floor(reseeded["frames"], dense_frames, truth, cfg, seed,
+                                                  frames["timestamps"]),
+                 "variants": {}}
+        for variant, keys_to_set in variants.items():
+            run_cfg = copy.deepcopy(cfg)
+            for key, value in keys_to_set.items():
+                setattr(run_cfg.upsample, key, value)
+            scores = score_variant(frames, dense_frames, truth, run_cfg, seed)
+            scores["upsample_share_of_render"] = scores["upsample_seconds_per_interval"] / render_s
+            scene["variants"][variant] = scores
+    return scene
+
+
 def run_fidelity(size: int, keyframes: int, scenes=SCENES, variants=VARIANTS, samples: int = 16) -> dict:
     result: dict = {"size": size, "keyframes": keyframes, "dense_factor": DENSE_FACTOR, "samples": samples,
                     "default": default_variant(variants), "scenes": {}}
     with tempfile.TemporaryDirectory(prefix="eventkubric_bench_fidelity_") as tmp:
         for name, seed, overrides in scenes:
-            scene_cfg = load_config("preview", overrides=[f"render.width={size}", f"render.height={size}",
-                                                          f"render.samples={samples}", *overrides])
-            key_path, dense_path = Path(tmp) / f"{name}_keys.h5", Path(tmp) / f"{name}_dense.h5"
-            fps = scene_cfg.render.fps
-            render_s = render_clip(scene_cfg, key_path, seed, fps, keyframes)
-            render_clip(scene_cfg, dense_path, seed, DENSE_FACTOR * fps, DENSE_FACTOR * (keyframes - 1) + 1)
-            with h5py.File(key_path) as keys, h5py.File(dense_path) as dense:
-                frames, dense_frames = keys["frames"], dense["frames"]
-                truth, _, _ = _events(((int(t), np.asarray(dense_frames["radiance"][i], np.float32))
-                                       for i, t in enumerate(read_timestamps(dense_frames))), scene_cfg, seed)
-                scene = {"render_seconds_per_keyframe": render_s, "variants": {}}
-                for variant, keys_to_set in variants.items():
-                    run_cfg = copy.deepcopy(scene_cfg)
-                    for key, value in keys_to_set.items():
-                        setattr(run_cfg.upsample, key, value)
-                    scores = score_variant(frames, dense_frames, truth, run_cfg, seed)
-                    scores["upsample_share_of_render"] = scores["upsample_seconds_per_interval"] / render_s
-                    scene["variants"][variant] = scores
-                result["scenes"][name] = scene
+            result["scenes"][name] = run_scene(_scene_config(size, samples, overrides), seed, keyframes,
+                                               variants, Path(tmp) / name)
     return _round(result)
 
 

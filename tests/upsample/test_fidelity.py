@@ -4,7 +4,8 @@ import numpy as np
 
 from eventkubric.events.eventarray import make_events
 from eventkubric.upsample.fidelity import event_fidelity, time_histogram
-from eventkubric.upsample.fidelity_bench import SCENES, VARIANTS, run_fidelity
+from eventkubric.upsample.fidelity_bench import (DENSE_FACTOR, SCENES, VARIANTS, _scene_config,
+                                                keyframes_from_dense, render_clip, run_fidelity)
 
 KEYS = np.array([0, 800, 1600])
 
@@ -36,6 +37,25 @@ def test_tiny_bench_scores_every_variant_against_the_dense_render():
     result = run_fidelity(size=24, keyframes=2, scenes=SCENES[:1], variants=variants, samples=2)
     scene = result["scenes"]["linear"]
     assert result["default"] == "rife_midpoint" and set(scene["variants"]) == set(variants)
+    floor = scene["noise_floor"]  # another sampling seed: render noise alone
+    assert 0 < floor["count_ratio"] and floor["pixel_correlation_pos"] < 1.0 and len(floor["psnr_db_per_t"]) == 7
     for scores in scene["variants"].values():
         assert scores["dense_events"] > 0 and len(scores["time_histogram"]) == 8
         assert len(scores["psnr_db_per_t"]) == 7 and scores["seconds_per_output_frame"] >= 0
+
+
+def test_bench_keyframes_are_the_dense_frames_with_the_keyframe_flows(tmp_path):
+    """The bench takes keyframe images from its dense render: they must be what a 48 fps render gives."""
+    import h5py
+
+    cfg = _scene_config(24, 2, SCENES[2][2])
+    seed = SCENES[2][1]
+    render_clip(cfg, tmp_path / "keys.h5", seed, cfg.render.fps, 2)
+    render_clip(cfg, tmp_path / "dense.h5", seed, DENSE_FACTOR * cfg.render.fps, DENSE_FACTOR + 1)
+    render_clip(cfg, tmp_path / "data.h5", seed, cfg.render.fps, 2, beauty=False)
+    with h5py.File(tmp_path / "keys.h5") as keys, h5py.File(tmp_path / "dense.h5") as dense, \
+            h5py.File(tmp_path / "data.h5") as data:
+        built = keyframes_from_dense(dense["frames"], data["frames"])
+        for name, array in built.items():
+            assert np.array_equal(array, keys["frames"][name][:]), name
+        assert np.abs(keys["frames"]["forward_flow"][0]).max() > 0.1  # something moves
