@@ -34,7 +34,7 @@ from torch import Tensor
 from eventkubric.config import UpsampleConfig
 from eventkubric.errors import ConfigError
 from eventkubric.upsample.radiometry import LogToneMap
-from eventkubric.upsample.rife import RIFE, Estimate, backward_warp
+from eventkubric.upsample.rife import RIFE, backward_warp
 from eventkubric.upsample.splat import DEPTH_TOLERANCE, forward_splat
 
 
@@ -138,7 +138,7 @@ class RifeInterpolator:
         self.scale = cfg.rife_scale
         self.mode = cfg.rife_mode
         self.net = net or _network(self.device)
-        self._midpoint: tuple[FramePair, Estimate] | None = None
+        self._midpoint: tuple[FramePair, Tensor, Tensor] | None = None  # pair, motion, visibility
 
     @torch.no_grad()
     def __call__(self, pair: FramePair, fractions: Sequence[float]) -> np.ndarray:
@@ -148,33 +148,42 @@ class RifeInterpolator:
             return _hwc(self._per_frame(lin0, lin1, t))
         return _hwc(self._from_midpoint(pair, lin0, lin1, t))
 
-    def _estimate(self, lin0: Tensor, lin1: Tensor, t: Tensor) -> tuple[LogToneMap, Estimate]:
-        """The network on the pair's tone-mapped copy, at the [B,1,1,1] times t."""
+    def _per_frame(self, lin0: Tensor, lin1: Tensor, t: Tensor) -> Tensor:
+        """One network pass per frame; the tone-domain residual applied through the tone curve."""
         curve = LogToneMap(lin0, lin1)
         b = t.shape[0]
         tone0 = curve.network_input(lin0).expand(b, -1, -1, -1)
         tone1 = curve.network_input(lin1).expand(b, -1, -1, -1)
-        return curve, self.net.estimate(tone0, tone1, t.view(-1), self.scale)
-
-    def _per_frame(self, lin0: Tensor, lin1: Tensor, t: Tensor) -> Tensor:
-        """One network pass per frame; the tone-domain residual applied through the tone curve."""
-        curve, est = self._estimate(lin0, lin1, t)
-        b = t.shape[0]
+        est = self.net.estimate(tone0, tone1, t.view(-1), self.scale)
         warped0 = backward_warp(lin0.expand(b, -1, -1, -1), est.flow[:, :2])
         warped1 = backward_warp(lin1.expand(b, -1, -1, -1), est.flow[:, 2:4])
         blend = warped0 * est.mask + warped1 * (1 - est.mask)
         return curve.inverse(curve.forward(blend) + est.residual)
 
+    def _symmetric_midpoint(self, lin0: Tensor, lin1: Tensor) -> tuple[Tensor, Tensor]:
+        """(motion V [1,2,H,W] from frame 0 to 1, visibility of frame 0 [1,1,H,W]) on the mid-time grid.
+
+        The network runs (unrefined) at t = 0.5 on both input orders and the two answers are averaged,
+        flows and mask logits alike: one order alone leans its mask towards one input (median 0.245 at
+        t = 0.5 whichever frame comes first), a bias, not visibility, that made the frames lopsided in t.
+        """
+        curve = LogToneMap(lin0, lin1)
+        tone0, tone1 = curve.network_input(lin0), curve.network_input(lin1)
+        est = self.net.estimate(torch.cat((tone0, tone1)), torch.cat((tone1, tone0)), 0.5, self.scale,
+                                refine=False)
+        to0 = (est.flow[:1, :2] + est.flow[1:, 2:4]) / 2
+        to1 = (est.flow[:1, 2:4] + est.flow[1:, :2]) / 2
+        return to1 - to0, torch.sigmoid((est.mask_logit[:1] - est.mask_logit[1:]) / 2)
+
     def _from_midpoint(self, pair: FramePair, lin0: Tensor, lin1: Tensor, t: Tensor) -> Tensor:
-        """One network pass per interval at t = 0.5; every frame from its flows and visibility mask."""
+        """One (two-order) network pass per interval at t = 0.5; every frame from its motion and visibility."""
         if self._midpoint is None or self._midpoint[0] is not pair:
-            half = torch.full((1, 1, 1, 1), 0.5, device=self.device)
-            self._midpoint = (pair, self._estimate(lin0, lin1, half)[1])
-        mid = self._midpoint[1]
+            self._midpoint = (pair, *self._symmetric_midpoint(lin0, lin1))
+        _, motion, visible = self._midpoint
         b = t.shape[0]
         dt = 0.5 - t
-        motion_t = motion_at((mid.flow[:, 2:4] - mid.flow[:, :2]).expand(b, -1, -1, -1), dt)
-        visible0 = backward_warp(mid.mask.expand(b, -1, -1, -1), dt * motion_t)
+        motion_t = motion_at(motion.expand(b, -1, -1, -1), dt)
+        visible0 = backward_warp(visible.expand(b, -1, -1, -1), dt * motion_t)
         weight0 = (1 - t) * visible0 / ((1 - t) * visible0 + t * (1 - visible0)).clamp_min(1e-12)
         warped0 = backward_warp(lin0.expand(b, -1, -1, -1), -t * motion_t)
         warped1 = backward_warp(lin1.expand(b, -1, -1, -1), (1 - t) * motion_t)

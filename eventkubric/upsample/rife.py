@@ -161,7 +161,7 @@ class Estimate:
     mask_logit: Tensor  # [B,1,H,W]: logit of the weight of warped frame 0 (what the U-Net is fed)
     warped0: Tensor
     warped1: Tensor
-    residual: Tensor  # [B,3,H,W] in [-1,1], added to the blend in the network's [0,1] domain
+    residual: Tensor | None  # [B,3,H,W] in [-1,1], added to the blend in the [0,1] domain; None: unrefined
 
     @property
     def mask(self) -> Tensor:
@@ -207,11 +207,12 @@ class RIFE(nn.Module):
         return self.block0.lastconv.weight.device
 
     def estimate(self, img0: Tensor, img1: Tensor, t: float | Tensor,
-                 scale: float = 1.0) -> Estimate:
+                 scale: float = 1.0, refine: bool = True) -> Estimate:
         """Run the network on [B,3,H,W] images of any size (replicate-padded, then cropped back).
 
         `scale` shifts the flow pyramid: 1 is the trained setting (levels at 1/8 .. 1/1), 2 runs every level
         at twice the resolution (finer flow for small images and small motion), 0.5 at half (large motion).
+        `refine=False` skips the context net and U-Net (the published `fastmode`): no residual.
         """
         if scale not in SCALES:
             raise InputError(f"RIFE scale must be one of {SCALES}, got {scale}")
@@ -226,11 +227,14 @@ class RIFE(nn.Module):
         flow, mask_logit = self._flows(img0, img1, tmap, levels)
         warped0 = backward_warp(img0, flow[:, :2])
         warped1 = backward_warp(img1, flow[:, 2:4])
-        ctx0 = self.contextnet(img0, flow[:, :2])
-        ctx1 = self.contextnet(img1, flow[:, 2:4])
-        residual = self.unet(torch.cat((img0, img1, warped0, warped1, mask_logit, flow), 1), ctx0, ctx1)
         crop = (slice(None), slice(None), slice(0, h), slice(0, w))
-        return Estimate(flow[crop], mask_logit[crop], warped0[crop], warped1[crop], residual[crop])
+        residual = None
+        if refine:
+            ctx0 = self.contextnet(img0, flow[:, :2])
+            ctx1 = self.contextnet(img1, flow[:, 2:4])
+            inputs = torch.cat((img0, img1, warped0, warped1, mask_logit, flow), 1)
+            residual = self.unet(inputs, ctx0, ctx1)[crop]
+        return Estimate(flow[crop], mask_logit[crop], warped0[crop], warped1[crop], residual)
 
     def _flows(self, img0: Tensor, img1: Tensor, tmap: Tensor, levels: list[float]) -> tuple[Tensor, Tensor]:
         """Flow and mask logit through the four blocks. Like the published network, an image whose second

@@ -68,7 +68,7 @@ def test_network_matches_published_implementation_in_both_modes(rife_net, refere
     img0, img1 = PAIRS[name]()
     with torch.no_grad():
         for t in TIMES:
-            est = rife_net.estimate(img0, img1, t)
+            est = rife_net.estimate(img0, img1, t, refine=False)
             fast, flow, scales = reference(reference_ifnet, img0, img1, t, refined=False)
             refined, _, _ = reference(reference_ifnet, img0, img1, t, refined=True)
             assert (scales == [16, 8, 4, 2]) == (name == "large_motion_disc"), scales
