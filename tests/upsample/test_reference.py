@@ -42,14 +42,15 @@ def occluding_square() -> tuple[torch.Tensor, torch.Tensor]:
 
 
 def large_motion_disc() -> tuple[torch.Tensor, torch.Tensor]:
-    """A disc jumping 96 px: the second block still corrects > 32 px, so the network redoes it coarser."""
-    ys, xs = np.mgrid[0:256, 0:256].astype(np.float32)
+    """A disc jumping 64 px at 128²: the second block still corrects > 32 px, so the network redoes it
+    coarser."""
+    ys, xs = np.mgrid[0:128, 0:128].astype(np.float32)
 
     def disc(cx: float) -> torch.Tensor:
-        inside = ((xs - cx) ** 2 + (ys - 128) ** 2 < 30 ** 2).astype(np.float32)
+        inside = ((xs - cx) ** 2 + (ys - 64) ** 2 < 20 ** 2).astype(np.float32)
         return chw(np.stack([0.2 + 0.7 * inside, 0.3 + 0.2 * inside, 0.6 - 0.5 * inside], -1))
 
-    return disc(80), disc(176)
+    return disc(32), disc(96)
 
 
 def reference(ifnet, img0, img1, t, refined: bool) -> tuple[torch.Tensor, torch.Tensor, list[float]]:
