@@ -176,7 +176,7 @@ class RifeInterpolator:
         return to1 - to0, torch.sigmoid((est.mask_logit[:1] - est.mask_logit[1:]) / 2)
 
     def _from_midpoint(self, pair: FramePair, lin0: Tensor, lin1: Tensor, t: Tensor) -> Tensor:
-        """One (two-order) network pass per interval at t = 0.5; every frame from its motion and visibility."""
+        """One network pass (both orders) per interval at t = 0.5; every frame from its motion and visibility."""
         if self._midpoint is None or self._midpoint[0] is not pair:
             self._midpoint = (pair, *self._symmetric_midpoint(lin0, lin1))
         _, motion, visible = self._midpoint

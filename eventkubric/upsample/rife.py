@@ -244,14 +244,17 @@ class RIFE(nn.Module):
         d_flow, d_mask = self._residual(1, img0, img1, tmap, flow, mask_logit, levels[1])
         large = ((d_flow[:, :2].abs().amax((1, 2, 3)) > LARGE_MOTION_PX)
                  & (d_flow[:, 2:4].abs().amax((1, 2, 3)) > LARGE_MOTION_PX))
-        flow, mask_logit = self._finish(img0, img1, tmap, flow + d_flow, mask_logit + d_mask, levels, 2)
-        if large.any():
-            coarse = [2 * level for level in levels]
-            h, w = img0.shape[2:]
-            sub = [replicate_pad(x[large], level_multiple(coarse)) for x in (img0, img1, tmap)]
-            redo = self.block0(torch.cat(sub, 1), None, coarse[0])
-            redo = self._finish(*sub, *redo, coarse, 1)
-            flow[large], mask_logit[large] = redo[0][..., :h, :w], redo[1][..., :h, :w]
+        flow, mask_logit = flow + d_flow, mask_logit + d_mask
+        if not large.any():
+            return self._finish(img0, img1, tmap, flow, mask_logit, levels, 2)
+        small = ~large  # decided per image, so an image's result does not depend on its batch
+        inputs = (img0[small], img1[small], tmap[small])
+        flow[small], mask_logit[small] = self._finish(*inputs, flow[small], mask_logit[small], levels, 2)
+        coarse = [2 * level for level in levels]
+        h, w = img0.shape[2:]
+        inputs = [replicate_pad(x[large], level_multiple(coarse)) for x in (img0, img1, tmap)]
+        redo = self._finish(*inputs, *self.block0(torch.cat(inputs, 1), None, coarse[0]), coarse, 1)
+        flow[large], mask_logit[large] = redo[0][..., :h, :w], redo[1][..., :h, :w]
         return flow, mask_logit
 
     def _residual(self, i: int, img0: Tensor, img1: Tensor, tmap: Tensor, flow: Tensor, mask_logit: Tensor,

@@ -41,15 +41,16 @@ def occluding_square() -> tuple[torch.Tensor, torch.Tensor]:
     return curve.network_input(lin0), curve.network_input(lin1)
 
 
+def disc(cx: float) -> torch.Tensor:
+    """A bright disc of radius 20 px at (cx, 64) on a 128² background."""
+    ys, xs = np.mgrid[0:128, 0:128].astype(np.float32)
+    inside = ((xs - cx) ** 2 + (ys - 64) ** 2 < 20 ** 2).astype(np.float32)
+    return chw(np.stack([0.2 + 0.7 * inside, 0.3 + 0.2 * inside, 0.6 - 0.5 * inside], -1))
+
+
 def large_motion_disc() -> tuple[torch.Tensor, torch.Tensor]:
     """A disc jumping 64 px at 128²: the second block still corrects > 32 px, so the network redoes it
     coarser."""
-    ys, xs = np.mgrid[0:128, 0:128].astype(np.float32)
-
-    def disc(cx: float) -> torch.Tensor:
-        inside = ((xs - cx) ** 2 + (ys - 64) ** 2 < 20 ** 2).astype(np.float32)
-        return chw(np.stack([0.2 + 0.7 * inside, 0.3 + 0.2 * inside, 0.6 - 0.5 * inside], -1))
-
     return disc(32), disc(96)
 
 
@@ -76,3 +77,15 @@ def test_network_matches_published_implementation_in_both_modes(rife_net, refere
             assert psnr(est.merged(), fast) >= MIN_AGREEMENT_DB, (t, psnr(est.merged(), fast))
             assert psnr(rife_net(img0, img1, t), refined) >= MIN_AGREEMENT_DB, t
             assert torch.allclose(est.flow, flow, atol=1e-2), t
+
+
+def test_coarse_redo_is_decided_per_image_of_a_batch(rife_net):
+    """Unlike the reference (one decision for the whole batch), a small motion is not redone because a
+    large one shares its batch."""
+    img0, img1 = torch.cat((disc(32), disc(60))), torch.cat((disc(96), disc(68)))
+    with torch.no_grad():
+        batch = rife_net(img0, img1, 0.5)
+        singles = torch.cat([rife_net(img0[i:i + 1], img1[i:i + 1], 0.5) for i in range(2)])
+        redone = rife_net.estimate(img0[1:], img1[1:], 0.5, scale=0.5).flow  # what a redo would give
+    assert torch.allclose(batch, singles, atol=1e-4)
+    assert not torch.allclose(redone, rife_net.estimate(img0[1:], img1[1:], 0.5).flow, atol=1e-2)
