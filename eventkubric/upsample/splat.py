@@ -21,6 +21,7 @@ RELATIVE_SLACK = 0.01  # a surface's depth may change by this fraction over one 
 SLOPE_SLACK = 1.5  # ... plus this many times its depth change per pixel (a splat spans about a pixel)
 MAX_SLOPE_SLACK = 0.1  # relative cap, for one-pixel-wide slivers whose both sides are jumps
 MIN_COVERAGE = 0.05  # summed splat weight below this is treated as a hole
+HALF_COVERAGE = 0.5  # a surface covering less of a pixel than this does not hide a larger one behind it
 
 
 @dataclass
@@ -52,6 +53,36 @@ def depth_slack(depth: torch.Tensor) -> torch.Tensor:
     return RELATIVE_SLACK * depth + torch.minimum(SLOPE_SLACK * slope, MAX_SLOPE_SLACK * depth)
 
 
+def _on_surface(src_depth: torch.Tensor, src_slack: torch.Tensor, surface: torch.Tensor) -> torch.Tensor:
+    return (src_depth <= surface) | (src_depth - src_slack <= surface)
+
+
+def _nearest(target: torch.Tensor, src_depth: torch.Tensor, size: int) -> torch.Tensor:
+    nearest = torch.full((size,), float("inf"), device=src_depth.device, dtype=src_depth.dtype)
+    return nearest.scatter_reduce_(0, target, src_depth, reduce="amin")
+
+
+def _visible_surface(target: torch.Tensor, weight: torch.Tensor, src_depth: torch.Tensor,
+                     src_slack: torch.Tensor, size: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Per target pixel, the depth of the surface seen at its centre; per splat, whether it is on it.
+
+    The nearest surface that lands there, unless it covers less than half of the pixel (its summed splat
+    weight) and the surface behind it covers more: a silhouette pixel's bilinear footprint spills a
+    fraction of its weight onto the pixel beside it, and a plain z-buffer then let that sliver hide the
+    background (dilating every foreground object by up to a pixel) or, with too little weight to count
+    as covered, punch a hole.
+    """
+    nearest = _nearest(target, src_depth, size)
+    front = _on_surface(src_depth, src_slack, nearest[target])
+    front_weight = torch.zeros(size, device=weight.device, dtype=weight.dtype).index_add_(0, target, weight * front)
+    behind = _nearest(target, torch.where(front, torch.full_like(src_depth, float("inf")), src_depth), size)
+    behind_on = ~front & _on_surface(src_depth, src_slack, behind[target])
+    behind_weight = torch.zeros(size, device=weight.device, dtype=weight.dtype).index_add_(0, target,
+                                                                                          weight * behind_on)
+    sliver = (front_weight < HALF_COVERAGE) & (behind_weight > front_weight)
+    return torch.where(sliver, behind, nearest), torch.where(sliver[target], behind_on, front)
+
+
 def forward_splat(image: torch.Tensor, flow: torch.Tensor, depth: torch.Tensor, fraction: float) -> Splat:
     """Splat [H,W,C] `image` to p + fraction * flow(p), nearer surfaces (smaller `depth`) winning."""
     h, w, c = image.shape
@@ -75,10 +106,8 @@ def forward_splat(image: torch.Tensor, flow: torch.Tensor, depth: torch.Tensor, 
     src_depth = depth.reshape(-1).repeat(4)
     src_slack = slack.reshape(-1).repeat(4)
     src_depth = torch.where(weight > 0, src_depth, torch.full_like(src_depth, float("inf")))
-    nearest = torch.full((h * w,), float("inf"), device=image.device, dtype=depth.dtype)
-    nearest.scatter_reduce_(0, target, src_depth, reduce="amin")
-    same_surface = (src_depth <= nearest[target]) | (src_depth - src_slack <= nearest[target])
-    weight = torch.where(same_surface, weight, torch.zeros_like(weight))
+    nearest, visible = _visible_surface(target, weight, src_depth, src_slack, h * w)
+    weight = torch.where(visible, weight, torch.zeros_like(weight))
     total = torch.zeros(h * w, device=image.device, dtype=image.dtype).index_add_(0, target, weight)
     values = torch.cat([image.reshape(-1, c).repeat(4, 1), torch.nan_to_num(src_slack, posinf=0.0)[:, None]], 1)
     colour = torch.zeros(h * w, c + 1, device=image.device, dtype=image.dtype)
