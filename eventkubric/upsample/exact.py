@@ -27,6 +27,8 @@ from eventkubric.config import UpsampleConfig
 from eventkubric.upsample.interpolators import FramePair, resolve_device
 from eventkubric.upsample.splat import forward_splat, nearer
 
+SAME_SURFACE_DEPTH_CHANGE = 0.1  # relative; a larger change between the keyframes is another surface
+
 
 def _grid(x: Tensor, y: Tensor, h: int, w: int) -> Tensor:
     """Pixel positions [H,W] as grid_sample's [1,H,W,2] (align_corners=True)."""
@@ -55,6 +57,24 @@ def sample_sharp(image: Tensor, offset: Tensor, depth: Tensor, surface: Tensor,
     return sharp.permute(1, 2, 0), clean
 
 
+def depth_change(depth: Tensor, flow: Tensor, other_depth: Tensor) -> Tensor:
+    """[H,W] how much each pixel's surface moves in depth over the interval: the other keyframe's depth
+    where the flow takes it, minus its own; 0 where that depth is another surface (occluded there).
+
+    The two keyframes' splats meet at time t; compared at their own keyframes' depths, a surface coming
+    towards the camera by more than the z-buffer's slack (a thrown object: 1.7 % per 1/48 s) looked
+    nearer in the later keyframe and won alone, a jump at the first sub-frame.
+    """
+    h, w = depth.shape
+    x = torch.arange(w, device=depth.device, dtype=depth.dtype).view(1, w) + flow[..., 0]
+    y = torch.arange(h, device=depth.device, dtype=depth.dtype).view(h, 1) + flow[..., 1]
+    there = F.grid_sample(other_depth[None, None], _grid(x, y, h, w), mode="nearest", padding_mode="border",
+                          align_corners=True)[0, 0]
+    change = there - depth
+    same_surface = torch.isfinite(change) & (change.abs() <= SAME_SURFACE_DEPTH_CHANGE * depth)
+    return torch.where(same_surface, change, torch.zeros_like(change))
+
+
 class ExactFlowInterpolator:
     needs_depth = True
 
@@ -69,13 +89,16 @@ class ExactFlowInterpolator:
         img0, img1 = tensor(pair.radiance0), tensor(pair.radiance1)
         flow0, flow1 = tensor(pair.forward_flow0), tensor(pair.backward_flow1)
         depth0, depth1 = tensor(pair.depth0), tensor(pair.depth1)
+        change0, change1 = depth_change(depth0, flow0, depth1), depth_change(depth1, flow1, depth0)
         out = []
         for t in fractions:
+            # every surface at its depth at time t, so the two keyframes' splats compare like with like
+            depth0_t, depth1_t = depth0 + t * change0, depth1 + (1 - t) * change1
             # colour and the flow from time t back to the keyframe, moved together through the z-buffer
-            a = forward_splat(torch.cat([img0, -t * flow0], -1), flow0, depth0, t)
-            b = forward_splat(torch.cat([img1, -(1 - t) * flow1], -1), flow1, depth1, 1 - t)
-            sample0 = self._resample(img0, depth0, a)
-            sample1 = self._resample(img1, depth1, b)
+            a = forward_splat(torch.cat([img0, -t * flow0], -1), flow0, depth0_t, t)
+            b = forward_splat(torch.cat([img1, -(1 - t) * flow1], -1), flow1, depth1_t, 1 - t)
+            sample0 = self._resample(img0, depth0_t, a)
+            sample1 = self._resample(img1, depth1_t, b)
             use_a, use_b = nearer(a, b)
             both = a.covered & b.covered & ~use_a & ~use_b
             crossfade = (1 - t) * img0 + t * img1

@@ -70,3 +70,36 @@ def test_a_depth_jump_still_occludes():
     flow[:, :6, 0] = 2.0
     splat = forward_splat(image, flow, depth, 1.0)
     assert torch.allclose(splat.image[:, 6:8, 0], torch.ones(h, 2))
+
+
+@pytest.mark.parametrize("shift, bar_wins", [(0.3, False), (0.7, True)])
+def test_a_silhouette_sliver_does_not_hide_the_background(shift, bar_wins):
+    """A near bar moved by a fraction of a pixel over a far background: the pixel beside its edge shows
+    the bar only once the bar covers its centre. A plain z-buffer let the 0.3-weight sliver win there
+    (each foreground object dilated by a pixel, flickering events along every moving silhouette)."""
+    h, w = 4, 12
+    image = torch.zeros(h, w, 1)
+    image[:, :6] = 1.0  # the bar, columns 0..5, at depth 2; the background at depth 20 stays put
+    depth = torch.where(torch.arange(w) < 6, 2.0, 20.0).repeat(h, 1)
+    flow = torch.zeros(h, w, 2)
+    flow[:, :6, 0] = shift
+    splat = forward_splat(image, flow, depth, 1.0)
+    beside = splat.image[:, 6, 0]
+    assert splat.covered[:, 6].all()
+    assert torch.allclose(beside, torch.full((h,), float(bar_wins)))
+    assert torch.allclose(splat.depth[:, 6], torch.full((h,), 2.0 if bar_wins else 20.0))
+
+
+def test_a_surface_coming_closer_is_cross_faded_not_taken_from_one_keyframe():
+    """A wall 2 % nearer in the second keyframe (more than the 1 % z-buffer slack) and brighter: at each t
+    the two keyframes see the same surface, so the output is their time cross-fade. Compared at their
+    keyframes' depths, the second one looked nearer and won alone: a jump at the first sub-frame."""
+    from eventkubric.upsample.interpolators import FramePair
+
+    h, w = 8, 8
+    ones = np.ones((h, w, 3), np.float32)
+    zero_flow = np.zeros((h, w, 2), np.float32)
+    pair = FramePair(ones, 2 * ones, zero_flow, zero_flow, np.full((h, w), 10.0, np.float32),
+                     np.full((h, w), 9.8, np.float32))
+    out = make_interpolator("exact", UpsampleConfig())(pair, [0.125, 0.875])
+    assert np.allclose(out[0], 1.125, atol=1e-5) and np.allclose(out[1], 1.875, atol=1e-5)
