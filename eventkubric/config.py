@@ -189,7 +189,7 @@ class PhysicsConfig:
 class UpsampleConfig:
     """Stage 4: adaptive temporal upsampling."""
 
-    interpolator: str = "rife"  # rife | exact | flow | linear
+    interpolator: str = "exact"  # exact | rife | flow | linear (`bench fidelity`: docs/upsample.md)
     max_motion_px: float = 1.0
     max_subframes: int = 64
     device: str = "auto"

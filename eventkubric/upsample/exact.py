@@ -11,7 +11,9 @@ A frame interpolator from video guesses the motion; here it is rendered. For tim
 3. where both keyframes see the same surface the two samples are cross-faded by time, (1 - t) : t, which
    also carries shading, shadows and highlights linearly through the interval; where one is nearer it
    alone is used; where neither flow reaches (disocclusions that neither keyframe explains) the
-   cross-fade of the two keyframes fills in.
+   cross-fade of the two keyframes fills in;
+4. where a pixel moves less than a pixel over the interval the result is blended into the plain
+   cross-fade (`warp_weight`), which the bench shows closer to the dense render there.
 """
 
 from __future__ import annotations
@@ -28,6 +30,8 @@ from eventkubric.upsample.interpolators import FramePair, resolve_device
 from eventkubric.upsample.splat import forward_splat, nearer
 
 SAME_SURFACE_DEPTH_CHANGE = 0.1  # relative; a larger change between the keyframes is another surface
+CROSSFADE_MAX_PX = 0.5  # pixels moving at most this far over the interval take the cross-fade ...
+WARP_MIN_PX = 1.0  # ... and from this far the warp (`bench fidelity`: see docs/upsample.md)
 
 
 def _grid(x: Tensor, y: Tensor, h: int, w: int) -> Tensor:
@@ -75,6 +79,18 @@ def depth_change(depth: Tensor, flow: Tensor, other_depth: Tensor) -> Tensor:
     return torch.where(same_surface, change, torch.zeros_like(change))
 
 
+def warp_weight(forward_flow: Tensor, backward_flow: Tensor) -> Tensor:
+    """[H,W] share of the warp (the rest is the cross-fade): 0 where the pixel moves <= CROSSFADE_MAX_PX
+    over the interval (either flow at it), 1 from WARP_MIN_PX, linear in between.
+
+    At sub-pixel motion both keyframes' values at the pixel bracket the in-between ones and their
+    cross-fade is closer to the dense render than resampling: the render's pixel filter is not
+    band-limited, and its sampling noise stays in screen space, where the warp would move it.
+    """
+    motion = torch.maximum(forward_flow.norm(dim=-1), backward_flow.norm(dim=-1))
+    return ((motion - CROSSFADE_MAX_PX) / (WARP_MIN_PX - CROSSFADE_MAX_PX)).clamp(0.0, 1.0)
+
+
 class ExactFlowInterpolator:
     needs_depth = True
 
@@ -90,6 +106,7 @@ class ExactFlowInterpolator:
         flow0, flow1 = tensor(pair.forward_flow0), tensor(pair.backward_flow1)
         depth0, depth1 = tensor(pair.depth0), tensor(pair.depth1)
         change0, change1 = depth_change(depth0, flow0, depth1), depth_change(depth1, flow1, depth0)
+        warp = warp_weight(flow0, flow1)
         out = []
         for t in fractions:
             # every surface at its depth at time t, so the two keyframes' splats compare like with like
@@ -104,6 +121,7 @@ class ExactFlowInterpolator:
             crossfade = (1 - t) * img0 + t * img1
             frame = torch.where(both[..., None], (1 - t) * sample0 + t * sample1, crossfade)
             frame = torch.where(use_a[..., None], sample0, torch.where(use_b[..., None], sample1, frame))
+            frame = crossfade + warp[..., None] * (frame - crossfade)
             out.append(frame.cpu().numpy())
         return np.stack(out)
 

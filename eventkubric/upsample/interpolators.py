@@ -1,8 +1,8 @@
 """Interpolators behind one interface: frames at fractions t in (0,1) of an interval, in linear radiance.
 
-- `rife` (default): the RIFE HDv3 network estimates flows and a fusion mask on a tone-mapped copy of the
-  pair (see `radiometry`); those flows and that mask are applied to the LINEAR frames, so every output
-  pixel is a convex combination of real radiance samples and stays linear radiance (exposure-equivariant,
+- `rife` (the default before `exact.py`): the RIFE HDv3 network estimates flows and a fusion mask on a
+  tone-mapped copy of the pair (see `radiometry`); those flows and that mask are applied to the LINEAR
+  frames, so every output pixel is a convex combination of real radiance samples and stays linear radiance (exposure-equivariant,
   highlights above the tone curve's white point kept). Two modes:
   - `midpoint` (default): one network pass per interval, at t = 0.5, where the network is most accurate
     (with the published weights it degrades for t near 0 or 1: on a pure translation, about 0.6 px flow

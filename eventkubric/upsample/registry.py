@@ -1,4 +1,4 @@
-"""Interpolators by name (`upsample.interpolator`); `rife` is the default (see docs/upsample.md)."""
+"""Interpolators by name (`upsample.interpolator`); `exact` is the default (see docs/upsample.md)."""
 
 from __future__ import annotations
 

@@ -19,7 +19,7 @@ def test_presets_load_with_paper_values():
     assert paper.scene.camera.linear_probability == 0.6
     assert paper.tracks.num_tracks == 2048
     assert paper.events.contrast_pos == (0.16, 0.34) == paper.events.contrast_neg
-    assert paper.upsample.interpolator == "rife"
+    assert paper.upsample.interpolator == "exact"
     assert load_config("smoke").render.width < load_config("preview").render.width < 512
 
 

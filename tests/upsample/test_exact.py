@@ -103,3 +103,28 @@ def test_a_surface_coming_closer_is_cross_faded_not_taken_from_one_keyframe():
                      np.full((h, w), 9.8, np.float32))
     out = make_interpolator("exact", UpsampleConfig())(pair, [0.125, 0.875])
     assert np.allclose(out[0], 1.125, atol=1e-5) and np.allclose(out[1], 1.875, atol=1e-5)
+
+
+@pytest.mark.parametrize("shift", [0.3, 1.5])
+def test_sub_pixel_motion_takes_the_cross_fade(shift):
+    """A stripe pattern moving `shift` px per interval: the frame at t = ½ is the keyframes' cross-fade
+    below ½ px of motion, and the warp from 1 px."""
+    from eventkubric.upsample.interpolators import FramePair
+
+    def texture(x, y):
+        return np.repeat((0.5 + 0.4 * np.sin(2 * np.pi * x / 6.0))[..., None], 3, -1).astype(np.float32)
+
+    h, w = 16, 24
+    y, x = np.mgrid[0:h, 0:w].astype(np.float32)
+    flow = np.zeros((h, w, 2), np.float32)
+    flow[..., 0] = shift
+    depth = np.full((h, w), 10.0, np.float32)
+    pair = FramePair(texture(x, y), texture(x - shift, y), flow, -flow, depth, depth)
+    out = make_interpolator("exact", UpsampleConfig())(pair, [0.5])[0]
+    crossfade = 0.5 * (pair.radiance0 + pair.radiance1)
+    warped = texture(x - 0.5 * shift, y)
+    inner = (slice(2, -2), slice(3, -3))
+    if shift < 0.5:
+        assert np.allclose(out, crossfade, atol=1e-6)
+    else:
+        assert np.abs(out - warped)[inner].max() < 0.25 * np.abs(crossfade - warped)[inner].max()

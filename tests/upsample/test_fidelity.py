@@ -36,7 +36,7 @@ def test_tiny_bench_scores_every_variant_against_the_dense_render():
     variants = {name: VARIANTS[name] for name in ("rife_midpoint", "exact", "linear")}
     result = run_fidelity(size=24, keyframes=2, scenes=SCENES[:1], variants=variants, samples=2)
     scene = result["scenes"]["linear"]
-    assert result["default"] == "rife_midpoint" and set(scene["variants"]) == set(variants)
+    assert result["default"] == "exact" and set(scene["variants"]) == set(variants)
     floor = scene["noise_floor"]  # another sampling seed: render noise alone
     assert 0 < floor["count_ratio"] and floor["pixel_correlation_pos"] < 1.0 and len(floor["psnr_db_per_t"]) == 7
     for scores in scene["variants"].values():
