@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from eventkubric.devices import DEVICES
 from eventkubric.errors import ConfigError
 
 PRESET_DIR = Path(__file__).resolve().parent.parent / "pipelines"
@@ -22,7 +23,6 @@ PRESET_DIR = Path(__file__).resolve().parent.parent / "pipelines"
 Range = tuple[float, float]
 IntRange = tuple[int, int]
 Vec3 = tuple[float, float, float]
-DEVICES = ("auto", "cpu", "gpu")
 
 
 def fail(key: str, message: str) -> typing.NoReturn:
@@ -72,7 +72,7 @@ class RenderConfig:
     fps: float = 48.0
     samples: int = 64
     denoise: bool = True
-    device: str = "auto"  # auto | cpu | gpu
+    device: str = "auto"  # auto | cpu | cuda (eventkubric.devices)
     threads: int = 0  # 0: all cores given to this worker
     previews: bool = True
 

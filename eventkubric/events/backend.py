@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from eventkubric.errors import ConfigError
+from eventkubric.devices import torch_device
 
 
 class NumpyBackend:
@@ -124,18 +124,11 @@ Backend = NumpyBackend | TorchBackend
 
 
 def select_backend(device: str | torch.device | None) -> Backend:
-    """'cpu' -> numpy; 'gpu' -> torch on CUDA; 'auto'/None -> CUDA when present, else numpy.
+    """A device name (see eventkubric.devices) resolving to the CPU -> numpy; to CUDA -> torch there.
 
     A torch.device (e.g. torch.device('cpu')) selects the torch backend on that device.
     """
     if isinstance(device, torch.device):
         return TorchBackend(device)
-    if device == "cpu":
-        return NumpyBackend()
-    if device in (None, "auto"):
-        return TorchBackend(torch.device("cuda")) if torch.cuda.is_available() else NumpyBackend()
-    if device == "gpu":
-        if not torch.cuda.is_available():
-            raise ConfigError("events.device is 'gpu' but torch sees no CUDA device; use 'auto' or 'cpu'")
-        return TorchBackend(torch.device("cuda"))
-    raise ConfigError(f"events.device '{device}' is not one of 'auto', 'cpu', 'gpu'")
+    resolved = torch_device(device, "events.device")
+    return NumpyBackend() if resolved.type == "cpu" else TorchBackend(resolved)

@@ -112,8 +112,8 @@ def _simulator_figures(frames: np.ndarray, times: np.ndarray, repeats: int) -> t
         "identical_to_numpy_loop": bool(np.array_equal(events, reference)),
     }
     if torch.cuda.is_available():
-        _time_simulator(frames[:3], times[:3], "gpu")
-        seconds, gpu_events = _time_simulator(frames, times, "gpu")
+        _time_simulator(frames[:3], times[:3], "cuda")
+        seconds, gpu_events = _time_simulator(frames, times, "cuda")
         result.update(sim_cuda_s=seconds, sim_cuda_pixel_updates_per_s=updates / seconds,
                       speedup_cuda_vs_numpy_loop=baseline_s / seconds,
                       identical_cuda_to_cpu=bool(np.array_equal(gpu_events, events)))

@@ -57,7 +57,7 @@ class EventSimulator:
 
     Memory is a few per-pixel arrays, whatever the number of frames. The same frames give the same events
     whether fed here or through `simulate_events`, and (with the same seeded `rng`) the same noise.
-    `device`: 'cpu' (numpy), 'gpu' (torch CUDA), 'auto' (CUDA when present) or a torch.device.
+    `device`: 'cpu' (numpy), 'cuda' (torch CUDA), 'auto' (CUDA when present) or a torch.device.
     """
 
     def __init__(self, c_pos: float, c_neg: float, refractory_us: int = 0, *,

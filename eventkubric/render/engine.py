@@ -17,10 +17,10 @@ from pathlib import Path
 import bpy
 
 from eventkubric.config import RenderConfig
+from eventkubric.devices import enable_cycles_gpu
 from eventkubric.errors import RenderError
 
 DATA_PASSES = ("use_pass_z", "use_pass_normal", "use_pass_vector", "use_pass_object_index")
-GPU_BACKENDS = ("OPTIX", "CUDA")
 BEAUTY_MAX_BOUNCES = 12  # Blender's default light path length
 _LIBC = ctypes.CDLL(None)
 
@@ -46,28 +46,11 @@ def blender_output_silenced():
 
 
 def select_device(scene: bpy.types.Scene, device: str) -> str:
-    """'GPU' with CUDA/OptiX devices enabled when present and allowed, else 'CPU'; returns which."""
-    if device == "cpu":
-        scene.cycles.device = "CPU"
-        return "CPU"
-    preferences = bpy.context.preferences.addons["cycles"].preferences
-    for backend in GPU_BACKENDS:
-        try:
-            preferences.compute_device_type = backend
-        except TypeError:  # backend not compiled into this build
-            continue
-        preferences.get_devices()
-        gpus = [d for d in preferences.devices if d.type == backend]
-        if gpus:
-            for d in preferences.devices:
-                d.use = d.type == backend
-            scene.cycles.device = "GPU"
-            return f"GPU ({backend})"
-    if device == "gpu":
-        raise RenderError("render.device is 'gpu' but Blender finds no CUDA/OptiX device; "
-                          "set render.device to 'auto' or 'cpu'")
-    scene.cycles.device = "CPU"
-    return "CPU"
+    """Cycles on OptiX (else CUDA) when present and allowed, else the CPU; returns which, e.g. 'GPU (OPTIX)'."""
+    preferences = bpy.context.preferences.addons["cycles"].preferences if device != "cpu" else None
+    backend = enable_cycles_gpu(preferences, device)
+    scene.cycles.device = "CPU" if backend is None else "GPU"
+    return "CPU" if backend is None else f"GPU ({backend})"
 
 
 def configure_engine(scene: bpy.types.Scene, cfg: RenderConfig, size: tuple[int, int], seed: int) -> str:

@@ -12,6 +12,7 @@ import time
 
 import torch
 
+from eventkubric.devices import torch_device
 from eventkubric.tracker.config import TrackerConfig, load_tracker_config
 from eventkubric.tracker.model import ETAPTracker, count_parameters
 from eventkubric.tracker.objective import TrainingObjective
@@ -80,7 +81,7 @@ def measure(name: str, repeats: int, device: torch.device) -> dict:
 
 
 def run_benchmark(quick: bool) -> dict:
-    device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    device = torch_device("auto")
     result: dict = {"device": str(device) if device.type == "cpu" else torch.cuda.get_device_name(device),
                     "torch_threads": torch.get_num_threads(), "quick": quick}
     result["tiny"] = measure("tiny", 3 if quick else 10, device)

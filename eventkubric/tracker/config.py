@@ -13,6 +13,7 @@ from typing import Any
 
 from eventkubric.config import (PRESET_DIR, check_choice, check_non_negative, check_positive, fail,
                                 merge_into, nested_override, read_toml)
+from eventkubric.devices import DEVICES
 from eventkubric.errors import ConfigError
 
 
@@ -84,7 +85,7 @@ class TrainConfig:
     checkpoint_every: int = 1000
     log_every: int = 10
     split: str = "train"
-    device: str = "auto"  # auto | cpu | cuda
+    device: str = "auto"  # auto | cpu | cuda (eventkubric.devices)
 
     def check(self, key: str) -> None:
         _positive(key, self, "steps", "batch_size", "lr", "grad_clip", "checkpoint_every", "log_every")
@@ -94,7 +95,7 @@ class TrainConfig:
             fail(f"{key}.pct_start", f"must be in (0, 1), got {self.pct_start}")
         if self.seed < 0 or self.num_workers < 0:
             fail(f"{key}.seed", "seed and num_workers must be >= 0")
-        check_choice(f"{key}.device", self.device, ("auto", "cpu", "cuda"))
+        check_choice(f"{key}.device", self.device, DEVICES)
 
 
 @dataclass

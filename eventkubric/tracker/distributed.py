@@ -8,6 +8,8 @@ from dataclasses import dataclass
 import torch
 import torch.distributed as dist
 
+from eventkubric.devices import torch_device
+
 
 @dataclass
 class Context:
@@ -24,8 +26,8 @@ def setup(device: str = "auto") -> Context:
     """Join the process group when launched by torchrun; pick this process's device."""
     world_size = int(os.environ.get("WORLD_SIZE", "1"))
     local_rank = int(os.environ.get("LOCAL_RANK", "0"))
-    use_cuda = device == "cuda" or (device == "auto" and torch.cuda.is_available())
-    target = torch.device(f"cuda:{local_rank}" if use_cuda else "cpu")
+    target = torch_device(device, "train.device", index=local_rank)
+    use_cuda = target.type == "cuda"
     if use_cuda:
         torch.cuda.set_device(target)
     if world_size > 1 and not dist.is_initialized():

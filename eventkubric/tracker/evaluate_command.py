@@ -10,8 +10,7 @@ import argparse
 import json
 from pathlib import Path
 
-import torch
-
+from eventkubric.devices import DEVICES, torch_device
 from eventkubric.errors import InputError
 from eventkubric.tracker.checkpoint import load_checkpoint
 from eventkubric.tracker.config import tracker_config_from_dict
@@ -26,7 +25,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--split", default="test", choices=("train", "val", "test"))
     parser.add_argument("--query-mode", default="first", choices=("first", "strided"))
     parser.add_argument("--batch-size", type=int, default=1)
-    parser.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"))
+    parser.add_argument("--device", default="auto", choices=DEVICES)
     parser.add_argument("--out", default=None, help="JSON file for the metrics")
 
 
@@ -38,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     model = ETAPTracker(cfg.model)
     model.load_state_dict(state["model"])
     dataset = open_dataset(args.data, args.split, cfg, twins=False)
-    device = "cuda" if args.device == "cuda" or (args.device == "auto" and torch.cuda.is_available()) else "cpu"
+    device = torch_device(args.device, "--device")
     result = evaluate(model, dataset, args.query_mode, args.batch_size, device)
     result.update({"checkpoint": str(args.checkpoint), "step": state["step"], "split": args.split})
     out = Path(args.out) if args.out else Path(args.checkpoint).with_name(f"eval_{args.split}.json")

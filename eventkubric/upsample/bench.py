@@ -20,8 +20,8 @@ import numpy as np
 import torch
 
 from eventkubric.config import Config, load_config
+from eventkubric.devices import torch_device
 from eventkubric.upsample.evaluate import evaluate_interpolators
-from eventkubric.upsample.interpolators import resolve_device
 from eventkubric.upsample.stream import upsample_frames
 
 INTERPOLATORS = ("rife", "flow", "linear")
@@ -78,7 +78,7 @@ def throughput(cfg: Config, folder: Path, size: int) -> dict[str, float]:
 
 def run_benchmark(quick: bool = False) -> dict:
     cfg = load_config("smoke")
-    result: dict = {"device": str(resolve_device(cfg.upsample.device)),
+    result: dict = {"device": str(torch_device(cfg.upsample.device, "upsample.device")),
                     "torch_threads": torch.get_num_threads(),
                     "rife_mode": cfg.upsample.rife_mode, "rife_scale": cfg.upsample.rife_scale}
     quality_size, quality_frames = (64, 5) if quick else (128, 9)

@@ -32,6 +32,7 @@ import torch
 from torch import Tensor
 
 from eventkubric.config import UpsampleConfig
+from eventkubric.devices import torch_device
 from eventkubric.errors import ConfigError
 from eventkubric.upsample.radiometry import LogToneMap
 from eventkubric.upsample.rife import RIFE, Estimate, backward_warp
@@ -57,14 +58,6 @@ class Interpolator(Protocol):
         """[len(fractions),H,W,3] float32 linear radiance at the given fractions of the interval."""
 
 
-def resolve_device(name: str) -> torch.device:
-    if name == "cpu" or (name == "auto" and not torch.cuda.is_available()):
-        return torch.device("cpu")
-    if not torch.cuda.is_available():
-        raise ConfigError("upsample.device is 'gpu' but torch sees no CUDA GPU; set it to 'auto' or 'cpu'")
-    return torch.device("cuda")
-
-
 def _tensor(array: np.ndarray, device: torch.device) -> Tensor:
     return torch.from_numpy(np.ascontiguousarray(array, dtype=np.float32)).to(device)
 
@@ -81,7 +74,7 @@ class LinearInterpolator:
     needs_depth = False
 
     def __init__(self, cfg: UpsampleConfig):
-        self.device = resolve_device(cfg.device)
+        self.device = torch_device(cfg.device, "upsample.device")
 
     def __call__(self, pair: FramePair, fractions: Sequence[float]) -> np.ndarray:
         t = _tensor(np.asarray(fractions), self.device).view(-1, 1, 1, 1)
@@ -92,7 +85,7 @@ class FlowInterpolator:
     needs_depth = True
 
     def __init__(self, cfg: UpsampleConfig):
-        self.device = resolve_device(cfg.device)
+        self.device = torch_device(cfg.device, "upsample.device")
 
     def __call__(self, pair: FramePair, fractions: Sequence[float]) -> np.ndarray:
         img0, img1 = _tensor(pair.radiance0, self.device), _tensor(pair.radiance1, self.device)
@@ -134,7 +127,7 @@ class RifeInterpolator:
     needs_depth = False
 
     def __init__(self, cfg: UpsampleConfig, net: RIFE | None = None):
-        self.device = resolve_device(cfg.device)
+        self.device = torch_device(cfg.device, "upsample.device")
         self.scale = cfg.rife_scale
         self.mode = cfg.rife_mode
         self.net = net or _network(self.device)

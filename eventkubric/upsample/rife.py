@@ -230,14 +230,14 @@ class RIFE(nn.Module):
     @classmethod
     def from_checkpoint(cls, path: str | Path | None = None,
                         device: str | torch.device | None = None) -> "RIFE":
-        """Build the network from `path` (None: the installed weights) on `device` (None: GPU if present)."""
+        """Build the network from `path` (None: the installed weights) on `device` (None: 'auto')."""
+        from eventkubric.devices import torch_device
         from eventkubric.upsample.weights import weights_path
 
         path = Path(path) if path is not None else weights_path()
         net = cls()
         net.skipped_keys = load_weights(net, path)
-        device = device or ("cuda" if torch.cuda.is_available() else "cpu")
-        return net.to(device).eval().requires_grad_(False)
+        return net.to(torch_device(device)).eval().requires_grad_(False)
 
 
 def load_weights(net: nn.Module, path: Path) -> list[str]:

@@ -158,7 +158,7 @@ def test_bad_shapes_and_options_are_rejected():
 @pytest.mark.skipif(torch.cuda.is_available(), reason="checks the error shown when CUDA is missing")
 def test_gpu_device_without_cuda_is_a_config_error():
     with pytest.raises(ConfigError, match="no CUDA device"):
-        EventSimulator(0.2, 0.2, device="gpu")
+        EventSimulator(0.2, 0.2, device="cuda")
 
 
 def test_a_reused_frame_buffer_does_not_corrupt_the_state():

@@ -8,7 +8,8 @@ import h5py
 import numpy as np
 import pytest
 
-from eventkubric.errors import AssetError, InputError, RenderError
+from eventkubric.devices import CYCLES_GPU_BACKENDS
+from eventkubric.errors import AssetError, ConfigError, InputError, RenderError
 from eventkubric.render import render_sample
 from eventkubric.scene.spec import EnvironmentSpec
 from tests.render.handmade import handmade_scene, material
@@ -88,7 +89,7 @@ def test_gpu_demanded_without_one_is_a_clear_error(tmp_path, inputs, smoke_confi
 
     preferences = bpy.context.preferences.addons["cycles"].preferences
     found = []
-    for backend in ("OPTIX", "CUDA"):
+    for backend in CYCLES_GPU_BACKENDS:
         try:
             preferences.compute_device_type = backend
         except TypeError:
@@ -98,7 +99,7 @@ def test_gpu_demanded_without_one_is_a_clear_error(tmp_path, inputs, smoke_confi
     if found:
         pytest.skip("this machine has a GPU")
     spec, traj = inputs
-    smoke_config.render.device = "gpu"
+    smoke_config.render.device = "cuda"
     with h5py.File(tmp_path / "s.h5", "w") as f:
-        with pytest.raises(RenderError, match="render.device"):
+        with pytest.raises(ConfigError, match="render.device is 'cuda'"):
             render_sample(spec, traj, smoke_config, f)

@@ -165,8 +165,8 @@ def test_gpu_request_without_gpu_is_a_config_error(smoke_config):
 
     if torch.cuda.is_available():
         pytest.skip("a CUDA GPU is present here")
-    smoke_config.upsample.device = "gpu"
-    with pytest.raises(ConfigError, match="no CUDA GPU"):
+    smoke_config.upsample.device = "cuda"
+    with pytest.raises(ConfigError, match="no CUDA device"):
         next(upsample_frames(constant_flow_frames([1.0]), smoke_config))
 
 
