@@ -14,7 +14,7 @@ from torch.utils.data import DataLoader, Dataset
 
 from eventkubric.tracker.metrics import tap_metrics, to_tapvid_scale
 from eventkubric.tracker.model import ETAPTracker
-from eventkubric.tracker.train import to_device
+from eventkubric.tracker.train import device_batch
 
 SUMMARY_KEYS = ("average_jaccard", "average_pts_within_thresh", "occlusion_accuracy")
 
@@ -53,7 +53,7 @@ def evaluate(model: ETAPTracker, dataset: Dataset, query_mode: str = "first", ba
     loader = DataLoader(dataset, batch_size=batch_size, shuffle=False, num_workers=num_workers)
     videos = 0
     for batch in loader:
-        batch = to_device(batch, device)
+        batch = device_batch(batch, device, dataset)
         out = model(batch["representations"], batch["queries"], track_mask=batch.get("track_mask"))
         predictions = {"model": (out.tracks, torch.sigmoid(out.visibility_logits) > 0.5),
                        "zero_motion": zero_motion(batch)}

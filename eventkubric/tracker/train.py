@@ -17,6 +17,7 @@ from torch.nn.parallel import DistributedDataParallel
 from torch.utils.data import DataLoader, Dataset
 from tqdm import tqdm
 
+from eventkubric.data.compact import expand_batch
 from eventkubric.errors import ConfigError, InputError
 from eventkubric.tracker import distributed
 from eventkubric.tracker.checkpoint import load_checkpoint, restore_rng, rng_state, save_checkpoint
@@ -32,6 +33,11 @@ def to_device(batch, device: torch.device):
     if isinstance(batch, dict):
         return {key: to_device(value, device) for key, value in batch.items()}
     return batch.to(device, non_blocking=True) if isinstance(batch, torch.Tensor) else batch
+
+
+def device_batch(batch: dict, device: torch.device, dataset: Dataset) -> dict:
+    """The batch on the device, compact (integer-count) items normalised there as the dataset would."""
+    return expand_batch(to_device(batch, device), getattr(dataset, "normalize", "none"))
 
 
 def _worker_threads(_: int) -> None:
@@ -128,7 +134,7 @@ def train(cfg: TrackerConfig, dataset: Dataset, run_dir: str | Path, stop_after:
                             num_workers=cfg.train.num_workers, worker_init_fn=_worker_threads,
                             generator=torch.Generator().manual_seed(cfg.train.seed * 7919 + epoch))
         for batch in loader:
-            losses = model(to_device(batch, ctx.device), align=step >= cfg.loss.fa_start_step)
+            losses = model(device_batch(batch, ctx.device, dataset), align=step >= cfg.loss.fa_start_step)
             optimiser.zero_grad(set_to_none=True)
             losses["total"].backward()
             torch.nn.utils.clip_grad_norm_(objective.parameters(), cfg.train.grad_clip)

@@ -84,3 +84,15 @@ def test_commands_run_on_a_dataset_folder(blob_root, tmp_path, capsys):
     assert cli.main(["train", "--config", "train_tiny", "--data", str(blob_root), "--out", str(tmp_path / "r2"),
                      "--set", "data.options.no_such_option=1"]) == 2
     assert "data.options" in capsys.readouterr().err
+
+
+def test_training_on_compact_items_gives_the_same_losses(blob_root, tiny_config, tmp_path):
+    """The training step normalises int16 counts on its device exactly as the loader would have."""
+    tiny_config.train.steps = 3
+    options = {"num_steps": 8, "num_events": 3000, "traj_per_sample": 16, "with_twin": True}
+    logs = []
+    for compact in (False, True):
+        train(tiny_config, EventKubricDataset(blob_root, "train", compact=compact, **options),
+              tmp_path / str(compact), progress=False)
+        logs.append([{k: v for k, v in row.items() if k != "seconds"} for row in read_log(tmp_path / str(compact))])
+    assert len(logs[0]) > 0 and logs[0] == logs[1]
