@@ -1,6 +1,7 @@
 """`eventkubric bench loader`: items per second of EventKubricDataset, in-process on one core and through
-a DataLoader with 2 workers, on a synthetic sample file written to a temporary folder. Besides wall-clock
-rates it reports items per CPU second (all processes), the per-core figure on a shared machine.
+a DataLoader with 2 workers, on a synthetic sample file written to a temporary folder, for float items and
+for compact ones (int16 counts normalised later on the device) side by side. Besides wall-clock rates it
+reports items per CPU second (all processes), the per-core figure on a shared machine.
 
 Full size: 512x512, 96 frames, 24 tracking steps of 10-channel mixed-density stacks with N_e = 400,000
 and enough uniformly scattered events (24 x N_e) that the windows barely overlap, i.e. nearly every event
@@ -67,8 +68,22 @@ def _throughput(dataset: EventKubricDataset, workers: int, warmup: int) -> tuple
     return (len(dataset) - warmup) / wall, len(dataset) / (_cpu_seconds() - cpu_start)
 
 
+def _measure(dataset: EventKubricDataset, warmup: int) -> dict[str, Any]:
+    """Throughput in process and with 2 workers, and the size of one item."""
+    one_core, one_core_cpu = _throughput(dataset, 0, warmup)
+    two_workers, two_workers_cpu = _throughput(dataset, 2, warmup)
+    item = dataset[0]
+    return {
+        "item_megabytes": round(sum(v.numel() * v.element_size() for v in item.values()) / 1e6, 1),
+        "events_used_per_item": int(item["num_events"].sum()),
+        "items_per_s_1core": round(one_core, 3), "items_per_s_2workers": round(two_workers, 3),
+        "items_per_cpu_s_1core": round(one_core_cpu, 3), "items_per_cpu_s_2workers": round(two_workers_cpu, 3),
+        "meets_target_per_cpu_s_2workers": bool(two_workers_cpu >= TARGET_ITEMS_PER_S_PER_CORE),
+    }
+
+
 def run_benchmark(quick: bool = False) -> dict[str, Any]:
-    """Loader throughput figures as a JSON-able dict."""
+    """Loader throughput of float items and of compact items (data/compact.py), side by side."""
     size, num_events = (128, 25_000) if quick else (512, 400_000)
     steps, bins, warmup, measured = 24, 10, 2, (4 if quick else 6)
     threads = torch.get_num_threads()
@@ -77,20 +92,16 @@ def run_benchmark(quick: bool = False) -> dict[str, Any]:
         with tempfile.TemporaryDirectory(prefix="ek-bench-loader-") as tmp:
             root = Path(tmp)
             total = _make_root(root, size, num_events, steps, warmup + measured)
-            dataset = EventKubricDataset(root, "train", num_steps=steps, num_events=num_events,
-                                         num_bins=bins)
-            one_core, one_core_cpu = _throughput(dataset, 0, warmup)
-            two_workers, two_workers_cpu = _throughput(dataset, 2, warmup)
-            item = dataset[0]
+            modes = {name: _measure(EventKubricDataset(root, "train", num_steps=steps, num_events=num_events,
+                                                       num_bins=bins, compact=name == "compact"), warmup)
+                     for name in ("float", "compact")}
     finally:
         torch.set_num_threads(threads)
     return {
         "height": size, "width": size, "num_steps": steps, "num_bins": bins, "num_events": num_events,
-        "events_in_file": total, "events_used_per_item": int(item["num_events"].sum()),
-        "item_megabytes": round(sum(v.numel() * v.element_size() for v in item.values()) / 1e6, 1),
-        "items_per_s_1core": round(one_core, 3), "items_per_s_2workers": round(two_workers, 3),
-        "items_per_cpu_s_1core": round(one_core_cpu, 3), "items_per_cpu_s_2workers": round(two_workers_cpu, 3),
+        "events_in_file": total, **modes,
+        "compact_vs_float_items_per_cpu_s_2workers": round(modes["compact"]["items_per_cpu_s_2workers"]
+                                                           / modes["float"]["items_per_cpu_s_2workers"], 2),
         "target_items_per_s_per_core": TARGET_ITEMS_PER_S_PER_CORE,
-        "meets_target_per_cpu_s": bool(one_core_cpu >= TARGET_ITEMS_PER_S_PER_CORE),
         "cpu_count": os.cpu_count(), "load_average_1min": round(os.getloadavg()[0], 2), "quick": quick,
     }
