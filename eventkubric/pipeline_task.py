@@ -17,7 +17,7 @@ import traceback
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Callable, Iterator
 
 import h5py
 import numpy as np
@@ -97,6 +97,19 @@ class TimedIterator:
             self.seconds += time.perf_counter() - start
 
 
+class StageClock:
+    """Wall seconds per stage: calling it with a stage name charges the time since the previous call."""
+
+    def __init__(self) -> None:
+        self.timings: dict[str, float] = {}
+        self._last = time.perf_counter()
+
+    def __call__(self, stage: str) -> None:
+        now = time.perf_counter()
+        self.timings[stage] = self.timings.get(stage, 0.0) + now - self._last
+        self._last = now
+
+
 @contextmanager
 def stage_output_to(path: Path) -> Iterator[None]:
     """Send what stages print at the file-descriptor level (Blender writes lines per frame from C) to a
@@ -122,22 +135,12 @@ def _set_threads(threads: int) -> None:
 def build_sample(cfg: Config, dataset_cfg: dict[str, Any], index: int, seed: int, attempt: int, split: str,
                  work: Path) -> tuple[Path, dict[str, float]]:
     """Run stages 1-7 for one seed into `work/`; returns the packed file (not yet published) and timings."""
-    from eventkubric.events import sample_thresholds, write_events
     from eventkubric.render import render_sample
     from eventkubric.scene import sample_scene, simulate
-    from eventkubric.tracks import compute_tracks, write_tracks
-    from eventkubric.upsample import upsample_frames
 
     _set_threads(cfg.render.threads)
-    timings: dict[str, float] = {}
-    clock = time.perf_counter()
-
-    def lap(stage: str) -> None:
-        nonlocal clock
-        now = time.perf_counter()
-        timings[stage] = timings.get(stage, 0.0) + now - clock
-        clock = now
-
+    lap = StageClock()
+    timings = lap.timings
     spec = sample_scene(cfg, seed, index)
     lap("scene")
     trajectories = simulate(spec, cfg)
@@ -146,25 +149,38 @@ def build_sample(cfg: Config, dataset_cfg: dict[str, Any], index: int, seed: int
     with h5py.File(work / "work.h5", "w") as h5:
         render_sample(spec, trajectories, cfg, h5)
         lap("render")
-        events_rng = stage_rng(seed, index, "events")
-        c_pos, c_neg = sample_thresholds(events_rng, cfg.events)
-        frames = TimedIterator(upsample_frames(h5["frames"], cfg))
-        num_events = write_events(frames, h5, cfg.events, c_pos, c_neg, events_rng)
-        lap("events")
-        timings["upsample"] = frames.seconds
-        timings["events"] -= frames.seconds
-        write_tracks(h5, compute_tracks(h5, cfg.tracks, stage_rng(seed, index, "tracks")))
-        lap("tracks")
-        drop = [f"frames/{name}" for name in ANNOTATIONS if name not in cfg.output.annotations]
-        attrs = {"format_version": FORMAT_VERSION, "eventkubric_version": __version__, "index": index,
-                 "seed": seed, "dataset_seed": cfg.dataset.seed, "attempt": attempt, "split": split,
-                 "config": json.dumps(dataset_cfg, sort_keys=True), "num_events": int(num_events),
-                 "contrast_threshold_pos": float(c_pos), "contrast_threshold_neg": float(c_neg)}
-        pack(h5, packed, drop, attrs)
-    lap("pack")
+        attrs = {"index": index, "seed": seed, "dataset_seed": cfg.dataset.seed, "attempt": attempt,
+                 "split": split, "config": json.dumps(dataset_cfg, sort_keys=True)}
+        timings["upsample"] = finish_sample(h5, cfg, attrs, packed, lap)
+        timings["events"] -= timings["upsample"]
     with h5py.File(packed, "r+") as out:
         out.attrs["timings"] = json.dumps(timings, sort_keys=True)
     return packed, timings
+
+
+def finish_sample(h5: h5py.File, cfg: Config, attrs: dict[str, Any], packed: Path,
+                  lap: Callable[[str], None]) -> dict[str, float]:
+    """Stages 4-7 on a file that holds the rendered frames: upsample and events (interleaved), tracks,
+    pack into `packed`. `attrs` holds index, seed and the rest of the sample's own attributes. Calls
+    `lap(stage)` after each stage and returns the seconds spent upsampling (included in 'events')."""
+    from eventkubric.events import sample_thresholds, write_events
+    from eventkubric.tracks import compute_tracks, write_tracks
+    from eventkubric.upsample import upsample_frames
+
+    seed, index = attrs["seed"], attrs["index"]
+    events_rng = stage_rng(seed, index, "events")
+    c_pos, c_neg = sample_thresholds(events_rng, cfg.events)
+    frames = TimedIterator(upsample_frames(h5["frames"], cfg))
+    num_events = write_events(frames, h5, cfg.events, c_pos, c_neg, events_rng)
+    lap("events")
+    write_tracks(h5, compute_tracks(h5, cfg.tracks, stage_rng(seed, index, "tracks")))
+    lap("tracks")
+    drop = [f"frames/{name}" for name in ANNOTATIONS if name not in cfg.output.annotations]
+    pack(h5, packed, drop, {"format_version": FORMAT_VERSION, "eventkubric_version": __version__, **attrs,
+                            "num_events": int(num_events), "contrast_threshold_pos": float(c_pos),
+                            "contrast_threshold_neg": float(c_neg)})
+    lap("pack")
+    return frames.seconds
 
 
 def _describe(exc: BaseException) -> str:

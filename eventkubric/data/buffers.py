@@ -25,19 +25,19 @@ _IDLE_REFCOUNT = _idle_refcount()
 
 
 class BufferPool:
-    """At most `per_shape` reusable float32 arrays per shape, private to the process that made them."""
+    """At most `per_shape` reusable arrays per shape and dtype, private to the process that made them."""
 
     def __init__(self, per_shape: int = 3):
         self.per_shape = per_shape
-        self._free: dict[tuple[int, ...], list[np.ndarray]] = {}
+        self._free: dict[tuple, list[np.ndarray]] = {}
 
-    def empty(self, shape: tuple[int, ...]) -> np.ndarray:
-        """An uninitialised float32 array of `shape`, recycled when an idle one exists."""
-        pool = self._free.setdefault(tuple(shape), [])
+    def empty(self, shape: tuple[int, ...], dtype: type = np.float32) -> np.ndarray:
+        """An uninitialised array of `shape` and `dtype`, recycled when an idle one exists."""
+        pool = self._free.setdefault((tuple(shape), np.dtype(dtype).str), [])
         for array in pool:
             if sys.getrefcount(array) <= _IDLE_REFCOUNT:
                 return array
-        array = np.empty(shape, np.float32)
+        array = np.empty(shape, dtype)
         if len(pool) < self.per_shape:
             pool.append(array)
         return array

@@ -3,8 +3,8 @@
 A 24x10x512x512 float32 stack is 252 MB, and passing it from a DataLoader worker costs ~0.3 CPU-s (the
 copy into shared memory and its page faults). The sample file's events sit on integer pixels, so the
 mixed-density and histogram stacks are integer sums of +-1 before normalisation: int16 holds them exactly
-in half the bytes, and the per-channel standardisation moves to the training step on the GPU, where it
-costs nothing on the CPU. `normalize_counts` gives the float32 values `augment.normalize_channels` gives
+in half the bytes. The worker splats straight into int16 and the per-channel standardisation moves to
+the training step on the GPU, where it costs nothing on the CPU. `normalize_counts` gives the float32 values `augment.normalize_channels` gives
 (its mean and variance are computed exactly, in int64, which float32 sums also are below 2^24).
 """
 
@@ -33,13 +33,12 @@ def check_compact(representation: str, noise_std: float) -> None:
                           "added; use noise_std=0 or compact=False")
 
 
-def to_counts(stack: np.ndarray, source: object) -> torch.Tensor:
-    """The un-normalised integer stack as an int16 tensor; SampleError if a count does not fit."""
+def check_counts_fit(index: np.ndarray, num_pixels: int, source: object) -> None:
+    """SampleError if a pixel may collect more events than int16 holds (events at flat pixel `index`)."""
     limit = np.iinfo(COMPACT_DTYPE).max
-    if stack.size and max(-float(stack.min()), float(stack.max())) > limit:
-        raise SampleError(f"{source}: an event count exceeds {limit}, the compact items' int16 range; "
-                          "load it with compact=False")
-    return torch.from_numpy(stack.astype(COMPACT_DTYPE))
+    if len(index) > limit and int(np.bincount(index, minlength=num_pixels).max()) > limit:
+        raise SampleError(f"{source}: a pixel has more than {limit} events, beyond the compact items' "
+                          "int16 counts; load it with compact=False")
 
 
 def normalize_counts(counts: torch.Tensor, mode: str = "nonzero") -> torch.Tensor:

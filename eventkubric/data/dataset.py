@@ -92,6 +92,7 @@ class EventKubricDataset(torch.utils.data.Dataset):
         self.crop_size = tuple(crop_size) if crop_size is not None else None
         self.flip_prob, self.noise_std, self.seed = flip_prob, noise_std, seed
         self.compact = compact
+        self._fits_int16: set[Path] = set()
         self.epoch = 0
         self._pool: BufferPool | None = None
         self.entries = read_split(self.root, split)
@@ -119,7 +120,7 @@ class EventKubricDataset(torch.utils.data.Dataset):
     def _buffer(self, shape: tuple[int, ...]) -> np.ndarray:
         if self._pool is None:
             self._pool = BufferPool()
-        return self._pool.empty(shape)
+        return self._pool.empty(shape, compact_items.COMPACT_DTYPE if self.compact else np.float32)
 
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
         index, path = self.entries[i]
@@ -174,10 +175,12 @@ class EventKubricDataset(torch.utils.data.Dataset):
             events = EventSlices(h5, windows + twin_windows, fields)
             tracks, visibility = read_tracks(h5, frames)
         self._to_pixel_weights(events, meta)
+        if self.compact and path not in self._fits_int16:  # the windows of a file never change
+            compact_items.check_counts_fit(events.arrays["index"], meta.height * meta.width, path)
+            self._fits_int16.add(path)
         return _Read(meta, frames, windows, twin_windows, events, tracks, visibility)
 
-    @staticmethod
-    def _to_pixel_weights(events: EventSlices, meta: SampleMeta) -> None:
+    def _to_pixel_weights(self, events: EventSlices, meta: SampleMeta) -> None:
         """Replace x, y by flat pixel indices and p by float weights once for all windows."""
         x, y = events.arrays.pop("x"), events.arrays.pop("y")
         if len(x) and (int(x.max()) >= meta.width or int(y.max()) >= meta.height):
@@ -187,7 +190,8 @@ class EventKubricDataset(torch.utils.data.Dataset):
         index *= meta.width
         index += x
         events.arrays["index"] = index
-        events.arrays["p"] = events.arrays["p"].astype(np.float32)
+        weight_type = compact_items.COMPACT_DTYPE if self.compact else np.float32
+        events.arrays["p"] = events.arrays["p"].astype(weight_type)
 
     def _clip(self, windows: list[dict[str, np.ndarray]], tracks: np.ndarray, visibility: np.ndarray,
               view: ViewChange, meta: SampleMeta) -> _Clip:
@@ -225,8 +229,7 @@ class EventKubricDataset(torch.utils.data.Dataset):
         tracks, visible, mask = sampling.pad_tracks(clip.tracks[:, chosen], clip.visibility[:, chosen],
                                                     self.traj_per_sample)
         queries = sampling.first_visible_queries(tracks, visible)
-        representations = compact_items.to_counts(stack, self.root) if self.compact else torch.from_numpy(stack)
-        return {"representations": representations, "tracks": torch.from_numpy(tracks),
+        return {"representations": torch.from_numpy(stack), "tracks": torch.from_numpy(tracks),
                 "visibility": torch.from_numpy(visible.astype(np.float32)),
                 "queries": torch.from_numpy(queries), "track_mask": torch.from_numpy(mask),
                 "num_events": torch.from_numpy(clip.num_events)}

@@ -84,8 +84,8 @@ def _flat(index: np.ndarray) -> torch.Tensor:
     return torch.from_numpy(index)
 
 
-def _weights(weight: np.ndarray) -> torch.Tensor:
-    return torch.from_numpy(np.ascontiguousarray(weight, dtype=np.float32).ravel())
+def _weights(weight: np.ndarray, dtype: np.dtype = np.float32) -> torch.Tensor:
+    return torch.from_numpy(np.ascontiguousarray(weight, dtype=dtype).ravel())
 
 
 def splat(index: np.ndarray, weight: np.ndarray, channel: np.ndarray | None, num_channels: int,
@@ -108,7 +108,8 @@ def nested_splat(index: np.ndarray, weight: np.ndarray, num_bins: int, height: i
     """Mixed-density stack from per-event pixel indices/weights [K, n] (most recent event last).
 
     Channel c holds the last floor(n / 2^c) events. Each event is added once, into the innermost
-    channel that holds it; channel c starts as a copy of channel c+1. Writes into `out` when given.
+    channel that holds it; channel c starts as a copy of channel c+1. Writes into `out` when given
+    (float32, or an integer type for integer weights: the compact items' counts).
     """
     n = index.shape[1]
     out = np.empty((num_bins, height, width), np.float32) if out is None else out
@@ -121,7 +122,7 @@ def nested_splat(index: np.ndarray, weight: np.ndarray, num_bins: int, height: i
             planes[c].zero_()
         else:
             planes[c].copy_(planes[c + 1])
-        planes[c].index_add_(0, _flat(index[:, begin:end]), _weights(weight[:, begin:end]))
+        planes[c].index_add_(0, _flat(index[:, begin:end]), _weights(weight[:, begin:end], out.dtype))
         inner = counts[c]
     return out
 

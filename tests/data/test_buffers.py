@@ -13,13 +13,14 @@ def test_pool_reuses_only_idle_arrays():
     first = pool.empty((3, 4))
     tensor = torch.from_numpy(first)
     del first
-    assert pool.empty((3, 4)) is not pool._free[(3, 4)][0]  # the tensor still holds it
+    assert pool.empty((3, 4)) is not pool._free[((3, 4), "<f4")][0]  # the tensor still holds it
     view = tensor[1:]
     del tensor
-    assert pool.empty((3, 4)) is not pool._free[(3, 4)][0]  # so does a view of the tensor
+    assert pool.empty((3, 4)) is not pool._free[((3, 4), "<f4")][0]  # so does a view of the tensor
     del view
-    assert pool.empty((3, 4)) is pool._free[(3, 4)][0]
+    assert pool.empty((3, 4)) is pool._free[((3, 4), "<f4")][0]
     assert pool.empty((2, 2)).shape == (2, 2)
+    assert pool.empty((3, 4), np.int16).dtype == np.int16  # its own pool: never a float32 buffer
 
 
 def test_held_items_are_never_overwritten(make_root):

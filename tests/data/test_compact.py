@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from eventkubric.data import EventKubricDataset
-from eventkubric.data.compact import expand_batch, normalize_counts, to_counts
+from eventkubric.data.compact import check_counts_fit, expand_batch, normalize_counts
 from eventkubric.data.synthetic import random_sample
 from eventkubric.errors import ConfigError, SampleError
 
@@ -69,5 +69,6 @@ def test_what_compact_items_cannot_carry_is_refused(busy_root):
         EventKubricDataset(busy_root, "train", representation="voxel_grid", compact=True)
     with pytest.raises(ConfigError, match="noise_std"):
         EventKubricDataset(busy_root, "train", noise_std=0.1, compact=True)
-    with pytest.raises(SampleError, match="int16"):
-        to_counts(np.full((1, 1), 40_000, np.float32), "s.h5")
+    with pytest.raises(SampleError, match="more than 32767 events"):
+        check_counts_fit(np.r_[np.zeros(40_000, np.int32), np.arange(9, dtype=np.int32)], 9, "s.h5")
+    check_counts_fit(np.arange(40_000, dtype=np.int32) % 3, 3, "s.h5")  # 13,334 a pixel: fits
