@@ -10,6 +10,9 @@ import argparse
 import importlib
 import json
 
+from eventkubric.devices import DEVICES
+from eventkubric.errors import InputError
+
 STAGES = {
     "scene": "eventkubric.scene.bench",
     "render": "eventkubric.render.bench",
@@ -19,7 +22,9 @@ STAGES = {
     "gen": "eventkubric.pipeline_bench",
     "loader": "eventkubric.data.bench",
     "tracker": "eventkubric.tracker.bench",
+    "gpu": "eventkubric.gpubench.checks",
 }
+GPU_OPTIONS = ("device", "keyframes", "make_keyframes", "only")
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -27,11 +32,32 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
     parser.add_argument("--quick", action="store_true", help="smaller sizes, for a fast sanity run")
     parser.add_argument("--out", default=None, help="also write the JSON result to this file")
+    gpu = parser.add_argument_group("bench gpu only (docs/gpu.md)")
+    gpu.add_argument("--device", choices=DEVICES, default=None,
+                     help="device under test (default auto: every check skipped without a GPU); "
+                          "cpu: the dry run, tiny sizes with the CPU standing in for the GPU")
+    gpu.add_argument("--keyframes", metavar="FILE", help="rendered keyframes for the sample check")
+    gpu.add_argument("--make-keyframes", metavar="FILE",
+                     help="render the keyframes file (needs bpy; --quick: smoke preset) and exit")
+    gpu.add_argument("--only", nargs="+", metavar="CHECK", help="run only these checks")
+
+
+def _run_stage(module, args: argparse.Namespace) -> tuple[dict, int]:
+    """The stage's result and exit status; only `bench gpu` takes the GPU options and can fail."""
+    given = [f"--{name.replace('_', '-')}" for name in GPU_OPTIONS if getattr(args, name) is not None]
+    if args.stage != "gpu":
+        if given:
+            raise InputError(f"{', '.join(given)} apply to 'eventkubric bench gpu' only")
+        return module.run_benchmark(quick=args.quick), 0
+    if args.make_keyframes:
+        return module.make_keyframes(args.make_keyframes, quick=args.quick), 0
+    result = module.run_benchmark(args.device or "auto", args.keyframes, args.only)
+    return result, module.exit_status(result)
 
 
 def run(args: argparse.Namespace) -> int:
     module = importlib.import_module(STAGES[args.stage])
-    result = module.run_benchmark(quick=args.quick)
+    result, status = _run_stage(module, args)
     text = json.dumps(result, indent=2, sort_keys=True)
     if args.out:
         with open(args.out, "w") as handle:
@@ -41,4 +67,4 @@ def run(args: argparse.Namespace) -> int:
     else:
         for key, value in sorted(result.items()):
             print(f"{key}: {value}")
-    return 0
+    return status

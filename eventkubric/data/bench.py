@@ -30,7 +30,7 @@ def _one_thread(_worker_id: int = 0) -> None:
     torch.set_num_threads(1)
 
 
-def _make_root(root: Path, size: int, num_events: int, steps: int, num_items: int) -> int:
+def make_root(root: Path, size: int, num_events: int, steps: int, num_items: int) -> int:
     rng = stage_rng(0, 0, "bench-loader")
     events, points, visible = random_sample(rng, num_events * steps, 2048, height=size, width=size,
                                             num_frames=96)
@@ -48,7 +48,7 @@ def _cpu_seconds() -> float:
     return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
-def _throughput(dataset: EventKubricDataset, workers: int, warmup: int) -> tuple[float, float]:
+def throughput(dataset: EventKubricDataset, workers: int, warmup: int) -> tuple[float, float]:
     """(items per wall second after `warmup` items, items per CPU second over all items) for one pass.
 
     The CPU figure counts every process involved, workers included, so it stays meaningful on a busy
@@ -70,8 +70,8 @@ def _throughput(dataset: EventKubricDataset, workers: int, warmup: int) -> tuple
 
 def _measure(dataset: EventKubricDataset, warmup: int) -> dict[str, Any]:
     """Throughput in process and with 2 workers, and the size of one item."""
-    one_core, one_core_cpu = _throughput(dataset, 0, warmup)
-    two_workers, two_workers_cpu = _throughput(dataset, 2, warmup)
+    one_core, one_core_cpu = throughput(dataset, 0, warmup)
+    two_workers, two_workers_cpu = throughput(dataset, 2, warmup)
     item = dataset[0]
     return {
         "item_megabytes": round(sum(v.numel() * v.element_size() for v in item.values()) / 1e6, 1),
@@ -91,7 +91,7 @@ def run_benchmark(quick: bool = False) -> dict[str, Any]:
     try:
         with tempfile.TemporaryDirectory(prefix="ek-bench-loader-") as tmp:
             root = Path(tmp)
-            total = _make_root(root, size, num_events, steps, warmup + measured)
+            total = make_root(root, size, num_events, steps, warmup + measured)
             modes = {name: _measure(EventKubricDataset(root, "train", num_steps=steps, num_events=num_events,
                                                        num_bins=bins, compact=name == "compact"), warmup)
                      for name in ("float", "compact")}

@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 from eventkubric.atomic import atomic_path
-from eventkubric.config import add_config_arguments, config_from_args
+from eventkubric.config import Config, add_config_arguments, config_from_args
 from eventkubric.errors import ConfigError, DatasetError
 
 SAMPLE_NAME = "sample_000000.h5"
@@ -24,15 +24,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=None, help="scene seed (default: dataset.seed of the config)")
 
 
-def run(args: argparse.Namespace) -> int:
-    cfg = config_from_args(args)
-    seed = cfg.dataset.seed if args.seed is None else args.seed
-    if seed < 0:
-        raise ConfigError(f"--seed must be >= 0, got {seed}")
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise DatasetError(f"--out '{out}' exists and is not a folder; choose a folder path")
-
+def render_scene_file(cfg: Config, seed: int, final: Path, preview_dir: Path | None = None) -> tuple:
+    """Scene `seed` (index 0) sampled, simulated and rendered into the file `final` (written atomically),
+    with the config and seed in its attrs; returns the scene spec and the render timings."""
     import h5py
 
     from eventkubric.render import render_sample
@@ -42,12 +36,25 @@ def run(args: argparse.Namespace) -> int:
     spec = sample_scene(cfg, seed, 0)
     traj = simulate(spec, cfg)
     simulated = time.perf_counter() - started
-    out.mkdir(parents=True, exist_ok=True)
-    final = out / SAMPLE_NAME
     with atomic_path(final) as partial, h5py.File(partial, "w") as h5file:
         h5file.attrs.update({"seed": seed, "index": 0, "config": cfg.to_json()})
-        timings = render_sample(spec, traj, cfg, h5file, preview_dir=out / "previews")
+        timings = render_sample(spec, traj, cfg, h5file, preview_dir=preview_dir)
     timings["scene_and_simulate_s"] = simulated
+    return spec, timings
+
+
+def run(args: argparse.Namespace) -> int:
+    cfg = config_from_args(args)
+    seed = cfg.dataset.seed if args.seed is None else args.seed
+    if seed < 0:
+        raise ConfigError(f"--seed must be >= 0, got {seed}")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise DatasetError(f"--out '{out}' exists and is not a folder; choose a folder path")
+
+    out.mkdir(parents=True, exist_ok=True)
+    final = out / SAMPLE_NAME
+    spec, timings = render_scene_file(cfg, seed, final, out / "previews")
     print(f"wrote {final} ({spec.num_frames} frames of {spec.camera.width}x{spec.camera.height}, "
           f"{len(spec.objects)} objects, {spec.camera.motion} camera) and previews in {out / 'previews'}")
     print(json.dumps({k: round(v, 3) if isinstance(v, float) else v for k, v in timings.items()}))

@@ -19,18 +19,20 @@ from eventkubric.tracker.objective import TrainingObjective
 from eventkubric.tracker.train import build_optimiser
 
 # name: (config, resolution, tracks, steps per item, warm-up runs)
-CASES = {"tiny": ("train_tiny", 64, 64, 24, 1), "paper": ("train_etap", 512, 256, 8, 0)}
+# micro: the smallest that runs every layer, for CPU dry runs
+CASES = {"tiny": ("train_tiny", 64, 64, 24, 1), "paper": ("train_etap", 512, 256, 8, 0),
+         "micro": ("train_tiny", 32, 16, 4, 0)}
 
 
-def _batch(cfg: TrackerConfig, size: int, tracks: int, t: int, device: torch.device) -> dict:
+def _batch(cfg: TrackerConfig, size: int, tracks: int, t: int, device: torch.device, b: int = 1) -> dict:
     g = torch.Generator().manual_seed(0)
     c = cfg.model.in_channels
-    positions = torch.rand(1, t, tracks, 2, generator=g) * (size - 1)
-    item = {"representations": torch.randn(1, t, c, size, size, generator=g), "tracks": positions,
-            "visibility": (torch.rand(1, t, tracks, generator=g) > 0.2).float(),
-            "queries": torch.cat([torch.zeros(1, tracks, 1), positions[:, 0]], dim=-1)}
+    positions = torch.rand(b, t, tracks, 2, generator=g) * (size - 1)
+    item = {"representations": torch.randn(b, t, c, size, size, generator=g), "tracks": positions,
+            "visibility": (torch.rand(b, t, tracks, generator=g) > 0.2).float(),
+            "queries": torch.cat([torch.zeros(b, tracks, 1), positions[:, 0]], dim=-1)}
     item.update({f"twin_{k}": v.flip(1) for k, v in item.items() if k != "queries"})
-    item["twin_time_index"] = torch.arange(t - 1, -1, -1)[None]
+    item["twin_time_index"] = torch.arange(t - 1, -1, -1)[None].expand(b, -1)
     return {k: v.to(device) for k, v in item.items()}
 
 
@@ -39,16 +41,23 @@ def _sync(device: torch.device) -> None:
         torch.cuda.synchronize(device)
 
 
-def measure(name: str, repeats: int, device: torch.device) -> dict:
+def measure(name: str, repeats: int, device: torch.device, batch_size: int = 1, bf16: bool = False) -> dict:
+    """Training steps/s and inference frames/s of case `name`; `bf16`: mixed precision (autocast)."""
     config_name, size, tracks, steps, warmup = CASES[name]
     cfg = load_tracker_config(config_name)
     torch.manual_seed(0)
     objective = TrainingObjective(ETAPTracker(cfg.model), cfg.loss).to(device)
     optimiser, schedule = build_optimiser(objective, cfg)
-    batch = _batch(cfg, size, tracks, steps, device)
+    batch = _batch(cfg, size, tracks, steps, device, batch_size)
+    if device.type == "cuda":
+        torch.cuda.reset_peak_memory_stats(device)
+    mixed = torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16)
+    losses: dict = {}
 
     def train_step() -> None:
-        losses = objective(batch, align=True)
+        nonlocal losses
+        with mixed:
+            losses = objective(batch, align=True)
         optimiser.zero_grad(set_to_none=True)
         losses["total"].backward()
         torch.nn.utils.clip_grad_norm_(objective.parameters(), cfg.train.grad_clip)
@@ -65,7 +74,7 @@ def measure(name: str, repeats: int, device: torch.device) -> dict:
     _sync(device)
     train_s = (time.perf_counter() - start) / repeats
     tracker = objective.tracker.eval()
-    with torch.no_grad():
+    with torch.no_grad(), mixed:
         for _ in range(warmup):
             tracker(batch["representations"], batch["queries"])
         _sync(device)
@@ -76,7 +85,9 @@ def measure(name: str, repeats: int, device: torch.device) -> dict:
         infer_s = (time.perf_counter() - start) / repeats
     return {"parameters": count_parameters(objective.tracker), "resolution": size, "tracks": tracks,
             "steps_per_item": steps, "train_steps_per_s": 1.0 / train_s, "train_seconds_per_step": train_s,
-            "inference_frames_per_s": steps / infer_s, "inference_seconds_per_item": infer_s,
+            "inference_frames_per_s": batch_size * steps / infer_s, "inference_seconds_per_item": infer_s / batch_size,
+            "batch_size": batch_size, "bf16": bf16, "final_loss": float(losses["total"]),
+            "peak_memory_gib": (torch.cuda.max_memory_allocated(device) / 2**30 if device.type == "cuda" else None),
             "train_iterations": cfg.model.train_iterations, "eval_iterations": cfg.model.eval_iterations}
 
 
