@@ -43,7 +43,8 @@ def _render(device: str, preset: str, path: Path) -> dict[str, Any]:
 
 def render_check(target: Target) -> tuple[dict[str, Any], list[str]]:
     if not has_bpy():
-        raise Skip("no bpy on this machine (bpy 5.0 wheels are for Python 3.11 only); see docs/gpu.md")
+        raise Skip("no bpy on this machine (Cycles needs it; its wheels are for Python 3.11 and 3.13); "
+                   "see docs/gpu.md")
     preset, device = ("smoke", "cpu") if target.dry else ("eventkubric", "cuda")
     with tempfile.TemporaryDirectory(prefix="ek-bench-gpu-render-") as tmp:
         paths = {"cpu": Path(tmp) / "cpu.h5", "device": Path(tmp) / "device.h5"}
