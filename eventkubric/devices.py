@@ -26,13 +26,8 @@ def check_name(name: str, key: str) -> None:
         raise ConfigError(f"{key} '{name}' is not one of {', '.join(repr(d) for d in DEVICES)}{hint}")
 
 
-def cuda_available() -> bool:
-    import torch
-
-    return torch.cuda.is_available()
-
-
-def torch_device(name: "str | torch.device | None", key: str = "device", index: int | None = None) -> "torch.device":
+def torch_device(name: "str | torch.device | None", key: str = "device",
+                 index: int | None = None) -> "torch.device":
     """The torch device for a vocabulary name (None: 'auto'); a torch.device passes through.
 
     `index` picks one GPU of several (the local rank under torchrun).
@@ -43,9 +38,10 @@ def torch_device(name: "str | torch.device | None", key: str = "device", index: 
         return name
     name = "auto" if name is None else name
     check_name(name, key)
-    if name == "cpu" or (name == "auto" and not cuda_available()):
+    available = torch.cuda.is_available()
+    if name == "cpu" or (name == "auto" and not available):
         return torch.device("cpu")
-    if not cuda_available():
+    if not available:
         raise ConfigError(f"{key} is 'cuda' but torch sees no CUDA device; set it to 'auto' or 'cpu'")
     return torch.device("cuda" if index is None else f"cuda:{index}")
 
@@ -77,9 +73,7 @@ def enable_cycles_gpu(preferences, name: str, key: str = "render.device") -> str
 
 
 def gpu_name() -> str | None:
-    """Name of the first CUDA device, None without one (or without torch)."""
-    try:
-        import torch
-    except ImportError:
-        return None
+    """Name of the first CUDA device, None without one."""
+    import torch
+
     return torch.cuda.get_device_name(0) if torch.cuda.is_available() else None

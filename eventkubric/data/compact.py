@@ -4,8 +4,9 @@ A 24x10x512x512 float32 stack is 252 MB, and passing it from a DataLoader worker
 copy into shared memory and its page faults). The sample file's events sit on integer pixels, so the
 mixed-density and histogram stacks are integer sums of +-1 before normalisation: int16 holds them exactly
 in half the bytes. The worker splats straight into int16 and the per-channel standardisation moves to
-the training step on the GPU, where it costs nothing on the CPU. `normalize_counts` gives the float32 values `augment.normalize_channels` gives
-(its mean and variance are computed exactly, in int64, which float32 sums also are below 2^24).
+the training step on the GPU, where it costs nothing on the CPU. `normalize_counts` gives the float32
+values of `augment.normalize_channels`, bit for bit: both take the mean and variance of integers
+(exact sums, in int64 here) and apply them with the same two float32 operations.
 """
 
 from __future__ import annotations

@@ -60,7 +60,9 @@ def render_check(target: Target) -> tuple[dict[str, Any], list[str]]:
                "data_seconds_per_frame": round(timings["device"]["data_s"] / frames, 3),
                "cpu_seconds_per_frame": round(timings["cpu"]["seconds_per_frame"], 3),
                "psnr_db_vs_cpu": round(psnr, 2), "min_psnr_db": MIN_PSNR_DB,
-               "data_pass_agreement": {k: round(v, 5) for k, v in agree.items()}, "min_agreement": MIN_AGREEMENT}
+               "data_pass_agreement": {k: round(v, 5) for k, v in agree.items()},
+               "min_agreement": MIN_AGREEMENT}
     problems = [f"beauty PSNR {psnr:.1f} dB < {MIN_PSNR_DB} dB"] if psnr < MIN_PSNR_DB else []
-    problems += [f"{k} agrees on {v:.2%} of pixels < {MIN_AGREEMENT:.1%}" for k, v in agree.items() if v < MIN_AGREEMENT]
+    problems += [f"{k} agrees on {v:.2%} of pixels < {MIN_AGREEMENT:.1%}"
+                 for k, v in agree.items() if v < MIN_AGREEMENT]
     return figures, problems

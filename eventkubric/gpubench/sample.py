@@ -39,7 +39,8 @@ def make_keyframes(path: str | Path, quick: bool = False) -> dict[str, Any]:
     _, timings = render_scene_file(cfg, cfg.dataset.seed, path)
     return {"keyframes": str(path), "preset": preset, "frames": frames, "width": cfg.render.width,
             "height": cfg.render.height, "megabytes": round(path.stat().st_size / 1e6, 1),
-            "render_seconds_per_frame": round(timings["seconds_per_frame"], 2), "render_device": timings["device"]}
+            "render_seconds_per_frame": round(timings["seconds_per_frame"], 2),
+            "render_device": timings["device"]}
 
 
 def _keyframes(target: Target, folder: Path) -> Path:

@@ -83,11 +83,12 @@ def measure(name: str, repeats: int, device: torch.device, batch_size: int = 1, 
             tracker(batch["representations"], batch["queries"])
         _sync(device)
         infer_s = (time.perf_counter() - start) / repeats
+    peak_gib = torch.cuda.max_memory_allocated(device) / 2**30 if device.type == "cuda" else None
     return {"parameters": count_parameters(objective.tracker), "resolution": size, "tracks": tracks,
             "steps_per_item": steps, "train_steps_per_s": 1.0 / train_s, "train_seconds_per_step": train_s,
-            "inference_frames_per_s": batch_size * steps / infer_s, "inference_seconds_per_item": infer_s / batch_size,
-            "batch_size": batch_size, "bf16": bf16, "final_loss": float(losses["total"].detach()),
-            "peak_memory_gib": (torch.cuda.max_memory_allocated(device) / 2**30 if device.type == "cuda" else None),
+            "inference_frames_per_s": batch_size * steps / infer_s,
+            "inference_seconds_per_item": infer_s / batch_size, "batch_size": batch_size, "bf16": bf16,
+            "final_loss": float(losses["total"].detach()), "peak_memory_gib": peak_gib,
             "train_iterations": cfg.model.train_iterations, "eval_iterations": cfg.model.eval_iterations}
 
 

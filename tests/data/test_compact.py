@@ -44,7 +44,8 @@ def test_compact_items_expand_to_the_float_items(busy_root, representation, norm
 
 def test_compact_batches_from_a_worker_expand_to_the_float_batches(busy_root):
     plain, compact = both(busy_root)
-    loaders = [torch.utils.data.DataLoader(d, batch_size=1, num_workers=w) for d, w in ((plain, 0), (compact, 1))]
+    loaders = [torch.utils.data.DataLoader(d, batch_size=1, num_workers=w)
+               for d, w in ((plain, 0), (compact, 1))]
     expected, batch = (next(iter(loader)) for loader in loaders)
     assert batch["representations"].dtype == torch.int16
     assert torch.equal(expand_batch(batch, "nonzero")["representations"], expected["representations"])
