@@ -183,7 +183,8 @@ def finish_sample(h5: h5py.File, cfg: Config, attrs: dict[str, Any], packed: Pat
     return frames.seconds
 
 
-def _describe(exc: BaseException) -> str:
+def describe_error(exc: BaseException) -> str:
+    """One line: the type, the first line of the message and where it was raised."""
     first = str(exc).splitlines()[0] if str(exc) else ""
     where = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
     place = f" at {Path(where.filename).name}:{where.lineno}" if where else ""
@@ -213,13 +214,13 @@ def generate_sample(job: SampleJob) -> SampleOutcome:
                     packed, outcome.timings = build_sample(cfg, job.config, job.index, seed, attempt,
                                                            job.split, work)
             except RETRYABLE as exc:
-                outcome.errors.append(f"attempt {attempt} (seed {seed}): {_describe(exc)}")
+                outcome.errors.append(f"attempt {attempt} (seed {seed}): {describe_error(exc)}")
                 continue
             except EventKubricError as exc:
                 shutil.rmtree(work, ignore_errors=True)
                 return replace(outcome, status="fatal", errors=[str(exc)])
             except Exception as exc:  # a crashed stage (e.g. Blender) is one failed attempt, not the run's end
-                outcome.errors.append(f"attempt {attempt} (seed {seed}): {_describe(exc)}")
+                outcome.errors.append(f"attempt {attempt} (seed {seed}): {describe_error(exc)}")
                 continue
             publish(packed, root, job.index)
             shutil.rmtree(work, ignore_errors=True)

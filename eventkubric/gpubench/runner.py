@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import importlib.util
 import time
-import traceback
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +17,7 @@ import torch
 
 from eventkubric.devices import gpu_name, torch_device
 from eventkubric.errors import InputError
+from eventkubric.pipeline_task import describe_error as describe
 
 
 class Skip(Exception):
@@ -60,12 +60,6 @@ def resolve_target(device: str, keyframes: str | None) -> Target | None:
     return Target(resolved, Path(keyframes) if keyframes else None)
 
 
-def _describe(exc: BaseException) -> str:
-    where = traceback.extract_tb(exc.__traceback__)[-1]
-    first = str(exc).splitlines()[0] if str(exc) else ""
-    return f"{type(exc).__name__}: {first} (at {Path(where.filename).name}:{where.lineno})"
-
-
 def run_one(check: Check, target: Target | None) -> dict[str, Any]:
     if target is None:
         return {"status": "skipped", "reason": NO_GPU}
@@ -75,7 +69,7 @@ def run_one(check: Check, target: Target | None) -> dict[str, Any]:
     except Skip as exc:
         return {"status": "skipped", "reason": str(exc)}
     except Exception as exc:  # a broken path is this check's failure, not the run's end
-        return {"status": "fail", "reason": _describe(exc), "seconds": round(time.perf_counter() - started, 2)}
+        return {"status": "fail", "reason": describe(exc), "seconds": round(time.perf_counter() - started, 2)}
     status = {"status": "fail" if problems else "pass", "reason": "; ".join(problems) or None}
     return {**status, **figures, "seconds": round(time.perf_counter() - started, 2)}
 

@@ -15,7 +15,7 @@ from typing import Any
 
 from eventkubric.data.bench import make_root, throughput
 from eventkubric.data.dataset import EventKubricDataset
-from eventkubric.gpubench.runner import Target
+from eventkubric.gpubench.runner import Target, describe
 from eventkubric.tracker.bench import measure
 
 GOAL_STEPS_PER_S = 2.0
@@ -35,10 +35,13 @@ def tracker_check(target: Target) -> tuple[dict[str, Any], list[str]]:
     figures = measure(case, repeats, target.device, batch_size=batch, bf16=not target.dry)
     workers = 1 if target.dry else min(8, os.cpu_count() or 1)
     size, num_events = (64, 2000) if target.dry else (512, 400_000)
-    items_per_s = loader_items_per_s(size, num_events, workers, items=3 * workers)
     needed = figures["train_steps_per_s"] * batch
-    figures.update(case=case, loader_workers=workers, loader_items_per_s=round(items_per_s, 2),
-                   loader_items_per_s_needed=round(needed, 2), loader_keeps_up=bool(items_per_s >= needed),
+    figures.update(case=case, loader_workers=workers, loader_items_per_s_needed=round(needed, 2),
                    meets_goal_2_steps_per_s=bool(figures["train_steps_per_s"] >= GOAL_STEPS_PER_S))
-    finite = math.isfinite(figures["final_loss"])
-    return figures, [] if finite else [f"training loss is {figures['final_loss']} under bf16"]
+    problems = [] if math.isfinite(figures["final_loss"]) else [f"training loss is {figures['final_loss']}"]
+    try:  # the loader has its own failure modes (e.g. a small /dev/shm): keep the model's figures
+        items_per_s = loader_items_per_s(size, num_events, workers, items=3 * workers)
+        figures.update(loader_items_per_s=round(items_per_s, 2), loader_keeps_up=bool(items_per_s >= needed))
+    except Exception as exc:
+        problems.append(f"loader: {describe(exc)}")
+    return figures, problems

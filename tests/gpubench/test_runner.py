@@ -35,7 +35,7 @@ def test_statuses_reasons_and_exit_status():
     assert checks["b"]["status"] == "fail" and checks["b"]["reason"] == "PSNR 12.0 dB < 50.0 dB"
     assert checks["c"] == {"status": "skipped", "reason": "no bpy on this machine"}
     assert checks["d"]["status"] == "fail" and checks["d"]["reason"].startswith(
-        "RuntimeError: CUDA error: an illegal memory access (at test_runner.py:")
+        "RuntimeError: CUDA error: an illegal memory access at test_runner.py:")
     assert exit_status(report) == 1
     assert exit_status(run_checks({"a": passing, "c": skipping}, CPU)) == 0
     json.dumps(report)  # plain JSON
