@@ -51,6 +51,7 @@ numpy2-check:
 	/tmp/ek-numpy2/bin/pip install --quiet "numpy>=2,<3" $$(grep -E '^(torch|h5py|hdf5plugin|scipy|pillow|tqdm|pytest)==' requirements.lock)
 	PYTHONPATH=$(CURDIR) /tmp/ek-numpy2/bin/python -m pytest -q -p no:cacheprovider tests/gpubench/test_runner.py \
 		tests/data tests/events tests/upsample/test_rife.py tests/test_devices.py
+	PYTHONPATH=$(CURDIR) /tmp/ek-numpy2/bin/python -m eventkubric bench gpu --device cpu --only upsample events tracker
 
 clean:
 	rm -rf out .pytest_cache

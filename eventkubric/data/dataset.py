@@ -181,7 +181,7 @@ class EventKubricDataset(torch.utils.data.Dataset):
         return _Read(meta, frames, windows, twin_windows, events, tracks, visibility)
 
     def _to_pixel_weights(self, events: EventSlices, meta: SampleMeta) -> None:
-        """Replace x, y by flat pixel indices and p by float weights once for all windows."""
+        """Replace x, y by flat pixel indices and p by weights (float32; int16 for compact items) once."""
         x, y = events.arrays.pop("x"), events.arrays.pop("y")
         if len(x) and (int(x.max()) >= meta.width or int(y.max()) >= meta.height):
             raise SampleError(f"{meta.path}: events lie outside the {meta.width}x{meta.height} image "
