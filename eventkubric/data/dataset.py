@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from eventkubric.data import compact as compact_items
 from eventkubric.data import geometry, sampling
 from eventkubric.data.augment import NORMALIZE_MODES, ViewChange, add_noise, normalize_channels
 from eventkubric.data.buffers import BufferPool
@@ -60,14 +61,15 @@ class EventKubricDataset(torch.utils.data.Dataset):
     timestamps [S] i64 (us), index i64; with `with_twin` also twin_representations, twin_tracks,
     twin_visibility, twin_queries, twin_track_mask, twin_num_events, twin_time_index [S] i64 (item step
     of each twin step) and twin_rotation i64 (counter-clockwise quarter turns). Track k of the twin is
-    track k of the item.
+    track k of the item. With `compact`, the representations are int16 event counts, not yet
+    normalised: `eventkubric.data.compact.expand_batch` normalises them on the training device.
     """
 
     def __init__(self, root: str | Path, split: str = "train", *, num_steps: int = 24,
                  num_events: int = 400_000, representation: str = "mixed_density", num_bins: int = 10,
                  normalize: str = "nonzero", traj_per_sample: int = 256, with_twin: bool = False,
                  crop_size: tuple[int, int] | None = None, flip_prob: float = 0.0, noise_std: float = 0.0,
-                 seed: int = 0):
+                 seed: int = 0, compact: bool = False):
         if representation not in REPRESENTATIONS:
             raise ConfigError(f"representation '{representation}' is unknown; choose from {REPRESENTATIONS}")
         if normalize not in NORMALIZE_MODES:
@@ -80,6 +82,8 @@ class EventKubricDataset(torch.utils.data.Dataset):
             raise ConfigError(f"need 0 <= flip_prob <= 1 and noise_std >= 0, got {flip_prob}, {noise_std}")
         if crop_size is not None and (len(crop_size) != 2 or min(crop_size) < 1):
             raise ConfigError(f"crop_size must be two positive ints (height, width), got {crop_size}")
+        if compact:
+            compact_items.check_compact(representation, noise_std)
         self.root = Path(root)
         self.split = split
         self.num_steps, self.num_events = num_steps, num_events
@@ -87,6 +91,8 @@ class EventKubricDataset(torch.utils.data.Dataset):
         self.traj_per_sample, self.with_twin = traj_per_sample, with_twin
         self.crop_size = tuple(crop_size) if crop_size is not None else None
         self.flip_prob, self.noise_std, self.seed = flip_prob, noise_std, seed
+        self.compact = compact
+        self._fits_int16: set[Path] = set()
         self.epoch = 0
         self._pool: BufferPool | None = None
         self.entries = read_split(self.root, split)
@@ -114,7 +120,7 @@ class EventKubricDataset(torch.utils.data.Dataset):
     def _buffer(self, shape: tuple[int, ...]) -> np.ndarray:
         if self._pool is None:
             self._pool = BufferPool()
-        return self._pool.empty(shape)
+        return self._pool.empty(shape, compact_items.COMPACT_DTYPE if self.compact else np.float32)
 
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
         index, path = self.entries[i]
@@ -169,11 +175,13 @@ class EventKubricDataset(torch.utils.data.Dataset):
             events = EventSlices(h5, windows + twin_windows, fields)
             tracks, visibility = read_tracks(h5, frames)
         self._to_pixel_weights(events, meta)
+        if self.compact and path not in self._fits_int16:  # the windows of a file never change
+            compact_items.check_counts_fit(events.arrays["index"], meta.height * meta.width, path)
+            self._fits_int16.add(path)
         return _Read(meta, frames, windows, twin_windows, events, tracks, visibility)
 
-    @staticmethod
-    def _to_pixel_weights(events: EventSlices, meta: SampleMeta) -> None:
-        """Replace x, y by flat pixel indices and p by float weights once for all windows."""
+    def _to_pixel_weights(self, events: EventSlices, meta: SampleMeta) -> None:
+        """Replace x, y by flat pixel indices and p by weights (float32; int16 for compact items) once."""
         x, y = events.arrays.pop("x"), events.arrays.pop("y")
         if len(x) and (int(x.max()) >= meta.width or int(y.max()) >= meta.height):
             raise SampleError(f"{meta.path}: events lie outside the {meta.width}x{meta.height} image "
@@ -182,7 +190,8 @@ class EventKubricDataset(torch.utils.data.Dataset):
         index *= meta.width
         index += x
         events.arrays["index"] = index
-        events.arrays["p"] = events.arrays["p"].astype(np.float32)
+        weight_type = compact_items.COMPACT_DTYPE if self.compact else np.float32
+        events.arrays["p"] = events.arrays["p"].astype(weight_type)
 
     def _clip(self, windows: list[dict[str, np.ndarray]], tracks: np.ndarray, visibility: np.ndarray,
               view: ViewChange, meta: SampleMeta) -> _Clip:
@@ -195,7 +204,8 @@ class EventKubricDataset(torch.utils.data.Dataset):
             self._represent(events, meta.height, meta.width, target)
             if not in_place:
                 stack[step] = view.image(scratch)
-            normalize_channels(stack[step], self.normalize)
+            if not self.compact:  # compact items are normalised on the device (data/compact.py)
+                normalize_channels(stack[step], self.normalize)
         moved = view.points(tracks)
         visible = visibility & geometry.inside_image(moved, view.height, view.width)
         counts = np.array([len(w["index"]) for w in windows], dtype=np.int64)
