@@ -101,7 +101,7 @@ def run_benchmark(quick: bool = False) -> dict:
                 torch.set_num_threads(caller)
                 runs[name] = events_of(frames, _with(cfg, threads=threads))[0]
             if torch.cuda.is_available():
-                runs["gpu"] = events_of(frames, _with(cfg, device="gpu"))[0]
+                runs["gpu"] = events_of(frames, _with(cfg, device="cuda"))[0]
         base = runs["fixed_after_1"]
         result["events"] = len(base)
         result["identical_caller_threads_1_vs_2_after"] = identical_fraction(base, runs["fixed_after_2"])

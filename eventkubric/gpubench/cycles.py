@@ -35,7 +35,7 @@ def agreement(a: np.ndarray, b: np.ndarray, rtol: float, atol: float) -> float:
 def _render(device: str, preset: str, path: Path) -> dict[str, Any]:
     from eventkubric.render.command import render_scene_file
 
-    cfg = load_config(preset, overrides=["render.num_frames=2", "render.previews=false",
+    cfg = load_config(preset, overrides=["render.num_frames=2",
                                          f"render.device={device}"])
     _, timings = render_scene_file(cfg, cfg.dataset.seed, path)
     return timings

@@ -32,7 +32,7 @@ def make_keyframes(path: str | Path, quick: bool = False) -> dict[str, Any]:
     from eventkubric.render.command import render_scene_file
 
     preset, frames, samples = KEYFRAMES[quick]
-    overrides = [f"render.num_frames={frames}", "render.previews=false"]
+    overrides = [f"render.num_frames={frames}"]
     overrides += [f"render.samples={samples}"] if samples else []
     cfg = load_config(preset, overrides=overrides)
     path = Path(path)

@@ -24,7 +24,8 @@ import torch.nn.functional as F
 from torch import Tensor
 
 from eventkubric.config import UpsampleConfig
-from eventkubric.upsample.interpolators import FramePair, resolve_device
+from eventkubric.devices import torch_device
+from eventkubric.upsample.interpolators import FramePair
 from eventkubric.upsample.splat import forward_splat, nearer
 
 
@@ -59,7 +60,7 @@ class ExactFlowInterpolator:
     needs_depth = True
 
     def __init__(self, cfg: UpsampleConfig):
-        self.device = resolve_device(cfg.device)
+        self.device = torch_device(cfg.device, "upsample.device")
 
     @torch.no_grad()
     def __call__(self, pair: FramePair, fractions: Sequence[float]) -> np.ndarray:
