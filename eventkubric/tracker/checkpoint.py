@@ -1,7 +1,13 @@
-"""Checkpoints that resume exactly: weights, optimiser, schedule, position in the data and RNG states."""
+"""Checkpoints that resume exactly: weights, optimiser, schedule, position in the data and RNG states.
+
+Every checkpoint is read with `torch.load(weights_only=True)`: only tensors and plain Python types
+(dict, list, tuple, str, numbers, None) are accepted, so a file from elsewhere cannot run code when it
+is opened. RNG states are therefore stored as plain tensors and numbers, not as the library objects.
+"""
 
 from __future__ import annotations
 
+import pickle
 import random
 from pathlib import Path
 from typing import Any
@@ -16,15 +22,23 @@ FORMAT = 1
 
 
 def rng_state() -> dict[str, Any]:
-    state = {"python": random.getstate(), "numpy": np.random.get_state(), "torch": torch.get_rng_state()}
+    """Python, numpy, torch (and CUDA) generator states as tensors and plain numbers."""
+    version, words, gauss = random.getstate()
+    kind, keys, position, has_gauss, cached = np.random.get_state()
+    state = {"python": {"version": version, "words": torch.tensor(words, dtype=torch.int64), "gauss": gauss},
+             "numpy": {"kind": str(kind), "keys": torch.from_numpy(keys.astype(np.int64)),
+                       "position": int(position), "has_gauss": int(has_gauss), "cached": float(cached)},
+             "torch": torch.get_rng_state()}
     if torch.cuda.is_available():
         state["cuda"] = torch.cuda.get_rng_state_all()
     return state
 
 
 def restore_rng(state: dict[str, Any]) -> None:
-    random.setstate(state["python"])
-    np.random.set_state(state["numpy"])
+    python, numpy_state = state["python"], state["numpy"]
+    random.setstate((python["version"], tuple(python["words"].tolist()), python["gauss"]))
+    np.random.set_state((numpy_state["kind"], numpy_state["keys"].numpy().astype(np.uint32),
+                         numpy_state["position"], numpy_state["has_gauss"], numpy_state["cached"]))
     torch.set_rng_state(state["torch"])
     if "cuda" in state and torch.cuda.is_available():
         torch.cuda.set_rng_state_all(state["cuda"])
@@ -36,16 +50,28 @@ def save_checkpoint(path: Path, payload: dict[str, Any]) -> None:
         torch.save({"format": FORMAT, **payload}, tmp)
 
 
-def load_checkpoint(path: str | Path) -> dict[str, Any]:
-    """Read a checkpoint written by `save_checkpoint` (full pickle: it holds RNG and optimiser states)."""
+def load_weights_only(path: str | Path) -> Any:
+    """`torch.load` that accepts tensors and plain types only; anything else is refused, never run."""
     path = Path(path)
     if not path.is_file():
         raise InputError(f"checkpoint '{path}' does not exist; pass RUN/checkpoints/last.pt of a training run")
     try:
-        payload = torch.load(path, map_location="cpu", weights_only=False)
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as exc:
+        if "Unsupported global" in str(exc):  # a reference to a function or class: code to run
+            raise InputError(f"checkpoint '{path}' refused: it holds Python objects other than tensors and "
+                             "plain types, and loading those could run code; use a checkpoint written by "
+                             "eventkubric train or a plain state dict") from None
+        raise InputError(f"checkpoint '{path}' cannot be read (UnpicklingError); it is truncated or "
+                         "not a torch checkpoint") from None
     except Exception as exc:  # torch raises several types for truncated or foreign files
         raise InputError(f"checkpoint '{path}' cannot be read ({type(exc).__name__}); it is truncated or "
-                         "not an eventkubric checkpoint") from None
+                         "not a torch checkpoint") from None
+
+
+def load_checkpoint(path: str | Path) -> dict[str, Any]:
+    """Read a checkpoint written by `save_checkpoint` (safely: see the module docstring)."""
+    payload = load_weights_only(path)
     if not isinstance(payload, dict) or payload.get("format") != FORMAT or "model" not in payload:
         raise InputError(f"checkpoint '{path}' is not an eventkubric tracker checkpoint (format {FORMAT})")
     return payload
