@@ -13,7 +13,29 @@ import numpy as np
 
 from eventkubric.data import geometry
 
-NORMALIZE_MODES = ("nonzero", "all", "none")
+NORMALIZE_MODES = ("nonzero", "all", "none", "joint")
+JOINT_EPSILON = 1e-8  # ETAP's: std = sqrt(var + 1e-8)
+
+
+def normalize_stack(stack: np.ndarray, mode: str) -> np.ndarray:
+    """Normalise a [S, C, H, W] float32 stack in place: 'joint' standardises each channel over all S
+    steps at once (ETAP's rule, see normalize_jointly), the other modes each [H, W] plane on its own."""
+    return normalize_jointly(stack) if mode == "joint" else normalize_channels(stack, mode)
+
+
+def normalize_jointly(stack: np.ndarray) -> np.ndarray:
+    """ETAP's normalisation of [S, C, H, W] in place: per channel, mean and variance over the non-zero
+    entries of all steps and pixels, std = sqrt(var + 1e-8); zeros stay zero."""
+    for c in range(stack.shape[1]):
+        plane = stack[:, c]
+        nonzero = plane != 0
+        values = plane[nonzero].astype(np.float64)
+        if len(values) == 0:
+            continue
+        mean = values.mean()
+        std = np.sqrt(np.mean((values - mean) ** 2) + JOINT_EPSILON)
+        plane[nonzero] = ((values - mean) / std).astype(np.float32)
+    return stack
 
 
 def normalize_channels(stack: np.ndarray, mode: str = "nonzero") -> np.ndarray:

@@ -16,12 +16,11 @@ import numpy as np
 import torch
 
 from eventkubric.data import geometry, sampling
-from eventkubric.data.augment import NORMALIZE_MODES, ViewChange, add_noise, normalize_channels
+from eventkubric.data.augment import NORMALIZE_MODES, ViewChange, add_noise, normalize_stack
 from eventkubric.data.buffers import BufferPool
-from eventkubric.data.representations import (histogram_from_weights, nested_counts, nested_splat,
-                                              voxel_from_weights)
-from eventkubric.data.sample_file import (EventSlices, SampleMeta, event_indices, open_sample, read_meta,
-                                          read_tracks)
+from eventkubric.data.protocols import get_protocol
+from eventkubric.data.representations import histogram_from_weights, nested_splat, voxel_from_weights
+from eventkubric.data.sample_file import EventSlices, SampleMeta, open_sample, read_meta, read_tracks
 from eventkubric.data.splits import read_split
 from eventkubric.errors import ConfigError, SampleError
 from eventkubric.seeding import stage_rng
@@ -61,13 +60,19 @@ class EventKubricDataset(torch.utils.data.Dataset):
     twin_visibility, twin_queries, twin_track_mask, twin_num_events, twin_time_index [S] i64 (item step
     of each twin step) and twin_rotation i64 (counter-clockwise quarter turns). Track k of the twin is
     track k of the item.
+
+    `protocol` is "eventkubric" (default) or "etap" (ETAP's evaluation loader, see protocols.py);
+    `start_frame` / `frame_stride` override its tracking frames, `normalize=None` takes its default.
     """
 
     def __init__(self, root: str | Path, split: str = "train", *, num_steps: int = 24,
                  num_events: int = 400_000, representation: str = "mixed_density", num_bins: int = 10,
-                 normalize: str = "nonzero", traj_per_sample: int = 256, with_twin: bool = False,
+                 normalize: str | None = None, traj_per_sample: int = 256, with_twin: bool = False,
                  crop_size: tuple[int, int] | None = None, flip_prob: float = 0.0, noise_std: float = 0.0,
-                 seed: int = 0):
+                 seed: int = 0, protocol: str = "eventkubric", start_frame: int | None = None,
+                 frame_stride: int | None = None):
+        self.protocol = get_protocol(protocol)
+        normalize = self.protocol.normalize if normalize is None else normalize
         if representation not in REPRESENTATIONS:
             raise ConfigError(f"representation '{representation}' is unknown; choose from {REPRESENTATIONS}")
         if normalize not in NORMALIZE_MODES:
@@ -83,6 +88,7 @@ class EventKubricDataset(torch.utils.data.Dataset):
         self.root = Path(root)
         self.split = split
         self.num_steps, self.num_events = num_steps, num_events
+        self.start_frame, self.frame_stride = start_frame, frame_stride
         self.representation, self.num_bins, self.normalize = representation, num_bins, normalize
         self.traj_per_sample, self.with_twin = traj_per_sample, with_twin
         self.crop_size = tuple(crop_size) if crop_size is not None else None
@@ -134,7 +140,7 @@ class EventKubricDataset(torch.utils.data.Dataset):
             clips.append(_Clip(geometry.rotate_image(twin.stack, turns),
                                geometry.rotate_points(twin.tracks, turns, view.height, view.width),
                                twin.visibility, twin.num_events))
-        chosen = sampling.choose_tracks(rng, clips[0].visibility, self.traj_per_sample)
+        chosen = self.protocol.choose_tracks(rng, clips[0].visibility, self.traj_per_sample)
         item: dict[str, Any] = {"index": torch.tensor(index), "frames": torch.from_numpy(read.frames),
                                 "timestamps": torch.from_numpy(meta.timestamps[read.frames])}
         for prefix, clip in zip(("", "twin_"), clips):
@@ -158,13 +164,15 @@ class EventKubricDataset(torch.utils.data.Dataset):
             if self.num_steps > meta.num_frames:
                 raise SampleError(f"{path}: has {meta.num_frames} frames, fewer than num_steps="
                                   f"{self.num_steps}; lower num_steps")
-            frames = sampling.tracking_frames(meta.num_frames, self.num_steps)
-            times = meta.timestamps[frames]
-            ends = event_indices(h5, times, "left")
+            frames = self.protocol.frames(meta.num_frames, self.num_steps, self.start_frame, self.frame_stride)
+            if frames[-1] >= meta.num_frames:
+                raise SampleError(f"{path}: has {meta.num_frames} frames, but the {self.protocol.name} protocol "
+                                  f"tracks up to frame {frames[-1]}; lower num_steps, start_frame or frame_stride")
+            ends = self.protocol.window_bounds(h5, meta, frames, "left")
             windows = list(zip(np.maximum(ends - self.num_events, 0), ends))
             twin_windows = []
             if self.with_twin:
-                starts = event_indices(h5, times, "right")
+                starts = self.protocol.window_bounds(h5, meta, frames, "right")
                 twin_windows = list(zip(starts, np.minimum(starts + self.num_events, meta.num_events)))
             events = EventSlices(h5, windows + twin_windows, fields)
             tracks, visibility = read_tracks(h5, frames)
@@ -186,7 +194,7 @@ class EventKubricDataset(torch.utils.data.Dataset):
 
     def _clip(self, windows: list[dict[str, np.ndarray]], tracks: np.ndarray, visibility: np.ndarray,
               view: ViewChange, meta: SampleMeta) -> _Clip:
-        """Representation per window, cropped/flipped by `view` and normalised one step at a time."""
+        """Representation per window, cropped/flipped by `view`, then normalised."""
         stack = self._buffer((len(windows), self.channels, view.height, view.width))
         in_place = view.keeps(meta.height, meta.width)
         scratch = None if in_place else self._buffer((self.channels, meta.height, meta.width))
@@ -195,7 +203,7 @@ class EventKubricDataset(torch.utils.data.Dataset):
             self._represent(events, meta.height, meta.width, target)
             if not in_place:
                 stack[step] = view.image(scratch)
-            normalize_channels(stack[step], self.normalize)
+        normalize_stack(stack, self.normalize)
         moved = view.points(tracks)
         visible = visibility & geometry.inside_image(moved, view.height, view.width)
         counts = np.array([len(w["index"]) for w in windows], dtype=np.int64)
@@ -204,7 +212,7 @@ class EventKubricDataset(torch.utils.data.Dataset):
     def _represent(self, events: dict[str, np.ndarray], height: int, width: int, out: np.ndarray) -> None:
         index, weight = events["index"][None], events["p"][None]
         if self.representation == "mixed_density":
-            nested_splat(index, weight, self.num_bins, height, width, out=out)
+            nested_splat(index, weight, self.num_bins, height, width, out=out, counts=self.protocol.channel_counts)
         elif self.representation == "voxel_grid":
             out[:] = voxel_from_weights(index, weight, events["t"], self.num_bins, height, width)
         else:
@@ -214,9 +222,10 @@ class EventKubricDataset(torch.utils.data.Dataset):
         """Noise the stack, gather and pad the chosen tracks, place queries; as tensors."""
         per_channel = None
         if self.representation == "mixed_density":
-            per_channel = np.stack([nested_counts(int(n), self.num_bins) for n in clip.num_events])
+            per_channel = np.stack([self.protocol.channel_counts(int(n), self.num_bins) for n in clip.num_events])
         stack = add_noise(clip.stack, rng, self.noise_std, per_channel)
-        tracks, visible, mask = sampling.pad_tracks(clip.tracks[:, chosen], clip.visibility[:, chosen],
+        offset = np.float32(self.protocol.coordinate_offset)
+        tracks, visible, mask = sampling.pad_tracks(clip.tracks[:, chosen] + offset, clip.visibility[:, chosen],
                                                     self.traj_per_sample)
         queries = sampling.first_visible_queries(tracks, visible)
         return {"representations": torch.from_numpy(stack), "tracks": torch.from_numpy(tracks),

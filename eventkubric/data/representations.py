@@ -12,7 +12,7 @@ float32 tensor when the inputs were torch tensors.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -104,16 +104,18 @@ def nested_counts(num_events: int, num_bins: int) -> np.ndarray:
 
 
 def nested_splat(index: np.ndarray, weight: np.ndarray, num_bins: int, height: int, width: int,
-                 out: np.ndarray | None = None) -> np.ndarray:
+                 out: np.ndarray | None = None, counts: Callable[[int, int], np.ndarray] = nested_counts
+                 ) -> np.ndarray:
     """Mixed-density stack from per-event pixel indices/weights [K, n] (most recent event last).
 
-    Channel c holds the last floor(n / 2^c) events. Each event is added once, into the innermost
-    channel that holds it; channel c starts as a copy of channel c+1. Writes into `out` when given.
+    Channel c holds the last counts(n, num_bins)[c] events (non-increasing in c; floor(n / 2^c) by
+    default). Each event is added once, into the innermost channel that holds it; channel c starts as a
+    copy of channel c+1. Writes into `out` when given.
     """
     n = index.shape[1]
     out = np.empty((num_bins, height, width), np.float32) if out is None else out
     planes = torch.from_numpy(out).view(num_bins, height * width)
-    counts = nested_counts(n, num_bins)
+    counts = counts(n, num_bins)
     inner = 0
     for c in range(num_bins - 1, -1, -1):
         begin, end = n - counts[c], n - inner

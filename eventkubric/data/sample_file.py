@@ -30,6 +30,7 @@ class SampleMeta:
     height: int
     width: int
     num_frames: int
+    fps: float
     timestamps: np.ndarray  # int64 [T] microseconds of the rendered frames
     num_events: int
     num_tracks: int
@@ -70,7 +71,8 @@ def read_meta(h5: h5py.File, path: Path) -> SampleMeta:
         raise SampleError(f"{path}: missing {', '.join(missing)} required by the data contract; {REGENERATE}")
     timestamps = np.asarray(h5["frames/timestamps"][:], dtype=np.int64)
     meta = SampleMeta(path=path, height=int(h5.attrs["height"]), width=int(h5.attrs["width"]),
-                      num_frames=int(h5.attrs["num_frames"]), timestamps=timestamps,
+                      num_frames=int(h5.attrs["num_frames"]), fps=float(h5.attrs["fps"]),
+                      timestamps=timestamps,
                       num_events=int(h5["events/t"].shape[0]), num_tracks=int(h5["tracks/points"].shape[0]))
     if len(timestamps) != meta.num_frames or h5["tracks/points"].shape[1:] != (meta.num_frames, 2):
         raise SampleError(f"{path}: frames/timestamps {timestamps.shape} or tracks/points "

@@ -23,6 +23,12 @@ def choose_tracks(rng: np.random.Generator, visibility: np.ndarray, count: int) 
     return rng.choice(candidates, size=count, replace=False)
 
 
+def first_visible_at(visibility: np.ndarray, steps: tuple[int, ...], count: int) -> np.ndarray:
+    """ETAP's selection: the indices of the tracks visible at steps[0], then those visible at steps[1],
+    ..., concatenated (a track can appear twice) and cut to the first `count` (visibility [S, N])."""
+    return np.concatenate([np.flatnonzero(visibility[s]) for s in steps])[:count]
+
+
 def first_visible_queries(tracks: np.ndarray, visibility: np.ndarray) -> np.ndarray:
     """Queries [N, 3] (step, x, y) at each track's first visible step; tracks [S, N, 2], visibility [S, N].
 

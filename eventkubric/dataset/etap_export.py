@@ -37,6 +37,11 @@ def time_scale(fps: float, map_time: bool) -> float:
     return ETAP_DURATION_S / (ETAP_FRAMES - 1) * fps if map_time else 1.0
 
 
+def exported_event_ns(t_us: np.ndarray, scale: float) -> np.ndarray:
+    """Event times as the export writes them: int64 ns on ETAP's time base (`scale` from time_scale)."""
+    return np.round(np.asarray(t_us).astype(np.float64) * 1000.0 * scale).astype(np.int64)
+
+
 def write_annotations(h5: h5py.File, folder: Path) -> int:
     points = h5["tracks/points"][:].astype(np.float32) + np.float32(RASTER_OFFSET)
     occluded = ~h5["tracks/visible"][:].astype(bool)
@@ -68,7 +73,7 @@ def write_events(h5: h5py.File, folder: Path, scale: float, per_file: int) -> in
     count = h5["events/t"].shape[0]
     for number, start in enumerate(range(0, max(count, 1), per_file)):
         stop = min(count, start + per_file)
-        t_ns = np.round(h5["events/t"][start:stop].astype(np.float64) * 1000.0 * scale).astype(np.int64)
+        t_ns = exported_event_ns(h5["events/t"][start:stop], scale)
         np.savez(folder / "events" / f"{number:05d}.npz", x=h5["events/x"][start:stop],
                  y=h5["events/y"][start:stop], t=t_ns, p=h5["events/p"][start:stop])
     return count
