@@ -1,0 +1,69 @@
+"""The exact-ETAP variant: the state-dict layout of ETAP's published checkpoints, and ETAP's outputs on
+the same inputs and weights (fixture made once with ETAP's code, see fixtures/etap_model/PROVENANCE.md)."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from eventkubric.tracker.etap_model import EtapModel
+
+FIXTURE = Path(__file__).parent / "fixtures" / "etap_model"
+
+
+def seeded_weights(model: torch.nn.Module) -> dict[str, torch.Tensor]:
+    """The fixture's weights: parameter k of the sorted state-dict keys is randn from Generator seed k,
+    divided by sqrt(fan-in) for matrices, 0.1x for biases, 1 + 0.1x for norm scales; buffers kept."""
+    names = {name for name, _ in model.named_parameters()}
+    state = model.state_dict()
+    for k, key in enumerate(sorted(state)):
+        if key not in names:
+            continue
+        shape = state[key].shape
+        noise = torch.randn(shape, generator=torch.Generator().manual_seed(k), dtype=torch.float32)
+        if len(shape) >= 2 and "virtual_tracks" not in key:
+            noise /= float(np.prod(shape[1:])) ** 0.5
+        elif key.endswith("bias"):
+            noise *= 0.1
+        elif len(shape) == 1:
+            noise = 1 + 0.1 * noise
+        state[key] = noise
+    return state
+
+
+def test_state_dict_has_the_keys_and_shapes_of_etaps_checkpoints():
+    model = EtapModel(in_channels=10, model_resolution=(512, 512))
+    expected = json.loads((FIXTURE / "etap_state_dict_shapes.json").read_text())
+    assert {k: list(v.shape) for k, v in model.state_dict().items()} == expected
+    assert sum(p.numel() for p in model.parameters()) == 45_480_739
+
+
+@pytest.fixture(scope="module")
+def reference():
+    return np.load(FIXTURE / "etap_forward.npz")
+
+
+@pytest.fixture(scope="module")
+def seeded_model():
+    torch.set_num_threads(1)
+    model = EtapModel(in_channels=10, model_resolution=(32, 32))
+    model.load_state_dict(seeded_weights(model))
+    return model.eval()
+
+
+def test_forward_equals_etaps_on_the_same_inputs_and_weights(seeded_model, reference):
+    assert np.abs(seeded_model.time_emb.numpy() - reference["time_emb"]).max() <= 1e-6
+    assert np.abs(seeded_model.pos_emb.numpy() - reference["pos_emb"]).max() <= 1e-6
+    video, queries = torch.from_numpy(reference["video"]), torch.from_numpy(reference["queries"])
+    with torch.no_grad():
+        out = seeded_model(video, queries, iters=3)
+        train = seeded_model(video, queries, iters=2, is_train=True)
+    assert np.abs(out.tracks.numpy() - reference["coords"]).max() <= 1e-4  # pixels, values up to ~40
+    assert np.abs(out.visibility.numpy() - reference["vis"]).max() <= 1e-5
+    window_tracks = np.stack([np.stack([p.numpy() for p in w]) for w in train.window_tracks])
+    assert np.abs(window_tracks - reference["train_coords"]).max() <= 1e-4
+    window_vis = np.stack([v.numpy() for v in train.window_visibility])
+    assert np.abs(window_vis - reference["train_vis"]).max() <= 1e-5
+    assert np.array_equal(train.query_mask.numpy(), reference["train_mask"])
