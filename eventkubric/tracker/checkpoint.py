@@ -71,7 +71,11 @@ def load_weights_only(path: str | Path) -> Any:
 
 def load_checkpoint(path: str | Path) -> dict[str, Any]:
     """Read a checkpoint written by `save_checkpoint` (safely: see the module docstring)."""
-    payload = load_weights_only(path)
+    return checked_checkpoint(load_weights_only(path), path)
+
+
+def checked_checkpoint(payload: Any, path: str | Path) -> dict[str, Any]:
+    """`payload` if it is an eventkubric tracker checkpoint, else a one-line InputError."""
     if not isinstance(payload, dict) or payload.get("format") != FORMAT or "model" not in payload:
         raise InputError(f"checkpoint '{path}' is not an eventkubric tracker checkpoint (format {FORMAT})")
     return payload

@@ -14,6 +14,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from eventkubric.errors import InputError
 from eventkubric.tracker.etap_blocks import LATENT_DIM, Encoder, UpdateFormer
 
 CORR_LEVELS, CORR_RADIUS = 4, 3
@@ -190,3 +191,33 @@ class EtapModel(nn.Module):
 def _hold_last(x: torch.Tensor, extra: int) -> torch.Tensor:
     """x [B, L, ...] extended by `extra` copies of its last step along dim 1."""
     return torch.cat([x, x[:, -1:].expand(x.shape[0], extra, *x.shape[2:])], dim=1)
+
+
+ETAP_EVAL_ITERS = 6  # inference_offline.py: tracker(voxels, queries, iters=6)
+ETAP_VISIBLE_THRESHOLD = 0.8  # inference_offline.py: visibility > 0.8
+
+
+def is_etap_state_dict(payload: object) -> bool:
+    """True for a plain state dict in the layout of ETAP's published checkpoints."""
+    return isinstance(payload, dict) and "fnet.conv1.weight" in payload and "updateformer.virtual_tracks" in payload
+
+
+def etap_model_from_state_dict(state: dict[str, torch.Tensor], path: str) -> EtapModel:
+    """An EtapModel sized from the checkpoint itself (input channels, virtual tracks, pos_emb grid)."""
+    try:
+        grid = state["pos_emb"].shape[-2:]
+        model = EtapModel(in_channels=state["fnet.conv1.weight"].shape[1],
+                          num_virtual_tracks=state["updateformer.virtual_tracks"].shape[1],
+                          model_resolution=(grid[0] * 4, grid[1] * 4))
+        model.load_state_dict(state)
+    except (KeyError, RuntimeError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise InputError(f"checkpoint '{path}' looks like an ETAP state dict but does not fit the ETAP model "
+                         f"({first[:200]})") from None
+    return model
+
+
+def etap_predictions(model: EtapModel, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
+    """Tracks and visible flags as ETAP's inference_offline.py takes them."""
+    out = model(batch["representations"], batch["queries"], iters=ETAP_EVAL_ITERS)
+    return out.tracks, out.visibility > ETAP_VISIBLE_THRESHOLD

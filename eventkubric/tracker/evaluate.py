@@ -8,20 +8,23 @@ are defined (the same as scaling the thresholds to the input resolution). Padded
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset
 
-from eventkubric.tracker.metrics import tap_metrics, to_tapvid_scale
+from eventkubric.tracker.metrics import TAPVID_RESOLUTION, tap_metrics, to_tapvid_scale
 from eventkubric.tracker.model import ETAPTracker
 from eventkubric.tracker.train import to_device
 
 SUMMARY_KEYS = ("average_jaccard", "average_pts_within_thresh", "occlusion_accuracy")
 
 
-def tapvid_arrays(batch: dict, pred_tracks: torch.Tensor, pred_visible: torch.Tensor):
-    """Loader-layout tensors of one video (batch of 1) -> the five TAP-Vid arrays at 256x256 scale."""
-    height, width = batch["representations"].shape[-2:]
+def tapvid_arrays(batch: dict, pred_tracks: torch.Tensor, pred_visible: torch.Tensor, rescale: bool = True):
+    """Loader-layout tensors of one video (batch of 1) -> the five TAP-Vid arrays at 256x256 scale
+    (at the input's own pixels with rescale=False, as ETAP's inference_offline.py scores)."""
+    height, width = batch["representations"].shape[-2:] if rescale else (TAPVID_RESOLUTION,) * 2
     if "track_mask" in batch:
         keep = batch["track_mask"][0] > 0.5
         batch = {"queries": batch["queries"][:, keep], "tracks": batch["tracks"][:, :, keep],
@@ -44,23 +47,33 @@ def zero_motion(batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
     return pred, torch.ones(tracks.shape[:3], dtype=torch.bool, device=tracks.device)
 
 
+def tracker_predictions(model: ETAPTracker, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
+    """Tracks and visible flags (probability > 0.5) of the ETAP-style tracker."""
+    out = model(batch["representations"], batch["queries"], track_mask=batch.get("track_mask"))
+    return out.tracks, torch.sigmoid(out.visibility_logits) > 0.5
+
+
 @torch.no_grad()
-def evaluate(model: ETAPTracker, dataset: Dataset, query_mode: str = "first", batch_size: int = 1,
-             device: str | torch.device = "cpu", num_workers: int = 0) -> dict:
-    """Mean over videos of every TAP-Vid metric, for the model and for the zero-motion baseline."""
+def evaluate(model: torch.nn.Module, dataset: Dataset, query_mode: str = "first", batch_size: int = 1,
+             device: str | torch.device = "cpu", num_workers: int = 0,
+             predict: Callable[[torch.nn.Module, dict], tuple[torch.Tensor, torch.Tensor]] = tracker_predictions,
+             rescale: bool = True) -> dict:
+    """Mean over videos of every TAP-Vid metric, for the model and for the zero-motion baseline.
+
+    `predict(model, batch)` gives tracks [B, T, N, 2] and visible flags [B, T, N]; `rescale=False`
+    scores at the input's pixels instead of 256x256.
+    """
     model = model.to(device).eval()
     per_video: dict[str, dict[str, list[np.ndarray]]] = {"model": {}, "zero_motion": {}}
     loader = DataLoader(dataset, batch_size=batch_size, shuffle=False, num_workers=num_workers)
     videos = 0
     for batch in loader:
         batch = to_device(batch, device)
-        out = model(batch["representations"], batch["queries"], track_mask=batch.get("track_mask"))
-        predictions = {"model": (out.tracks, torch.sigmoid(out.visibility_logits) > 0.5),
-                       "zero_motion": zero_motion(batch)}
+        predictions = {"model": predict(model, batch), "zero_motion": zero_motion(batch)}
         for b in range(batch["tracks"].shape[0]):
             video = {k: v[b:b + 1] for k, v in batch.items() if torch.is_tensor(v) and v.dim() > 0}
             for name, (tracks, visible) in predictions.items():
-                scores = tap_metrics(*tapvid_arrays(video, tracks[b:b + 1], visible[b:b + 1]),
+                scores = tap_metrics(*tapvid_arrays(video, tracks[b:b + 1], visible[b:b + 1], rescale),
                                      query_mode=query_mode)
                 for key, value in scores.items():
                     per_video[name].setdefault(key, []).append(value)

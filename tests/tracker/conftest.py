@@ -17,3 +17,4 @@ def _one_thread():
 @pytest.fixture
 def tiny_config():
     return load_tracker_config("train_tiny")
+

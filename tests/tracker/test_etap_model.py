@@ -9,28 +9,9 @@ import pytest
 import torch
 
 from eventkubric.tracker.etap_model import EtapModel
+from tests.tracker.etap_weights import seeded_weights
 
 FIXTURE = Path(__file__).parent / "fixtures" / "etap_model"
-
-
-def seeded_weights(model: torch.nn.Module) -> dict[str, torch.Tensor]:
-    """The fixture's weights: parameter k of the sorted state-dict keys is randn from Generator seed k,
-    divided by sqrt(fan-in) for matrices, 0.1x for biases, 1 + 0.1x for norm scales; buffers kept."""
-    names = {name for name, _ in model.named_parameters()}
-    state = model.state_dict()
-    for k, key in enumerate(sorted(state)):
-        if key not in names:
-            continue
-        shape = state[key].shape
-        noise = torch.randn(shape, generator=torch.Generator().manual_seed(k), dtype=torch.float32)
-        if len(shape) >= 2 and "virtual_tracks" not in key:
-            noise /= float(np.prod(shape[1:])) ** 0.5
-        elif key.endswith("bias"):
-            noise *= 0.1
-        elif len(shape) == 1:
-            noise = 1 + 0.1 * noise
-        state[key] = noise
-    return state
 
 
 def test_state_dict_has_the_keys_and_shapes_of_etaps_checkpoints():
