@@ -24,8 +24,11 @@ COMPACT_REPRESENTATIONS = ("mixed_density", "histogram")  # integer counts; the 
 STACK_KEYS = ("representations", "twin_representations")
 
 
-def check_compact(representation: str, noise_std: float) -> None:
+def check_compact(representation: str, noise_std: float, normalize: str) -> None:
     """ConfigError unless compact items can carry this representation exactly."""
+    if normalize == "joint":
+        raise ConfigError("compact items are normalised per channel and step on the device; the joint "
+                          "normalisation (protocol 'etap') is not supported with them: use compact=False")
     if representation not in COMPACT_REPRESENTATIONS:
         raise ConfigError(f"compact items hold integer counts; representation '{representation}' is not one; "
                           f"use one of {COMPACT_REPRESENTATIONS} or compact=False")
