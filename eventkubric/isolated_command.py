@@ -15,10 +15,12 @@ import sys
 from typing import Callable
 
 from eventkubric import crash
+from eventkubric.child_process import prepare_child
 from eventkubric.errors import NativeCrashError
 
 
 def _child(module_name: str, args: argparse.Namespace, stage_buffer, guard: Callable) -> None:
+    prepare_child()
     crash.attach(stage_buffer)
     sys.exit(guard(lambda: int(importlib.import_module(module_name).run(args) or 0)))
 

@@ -14,6 +14,7 @@ import signal
 from multiprocessing.connection import Connection
 
 from eventkubric import crash
+from eventkubric.child_process import prepare_child
 from eventkubric.pipeline_task import SampleJob, SampleOutcome, apply_worker_environment, generate_sample
 
 
@@ -26,6 +27,7 @@ def _die_with_parent() -> None:
 
 
 def _worker_main(conn: Connection, threads: int, stage_buffer) -> None:
+    prepare_child()
     _die_with_parent()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is handled once, by the parent
     apply_worker_environment(threads)
