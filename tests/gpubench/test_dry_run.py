@@ -9,7 +9,7 @@ import json
 from eventkubric import cli
 
 
-def test_render_and_upsample_checks_pass_on_the_cpu(tmp_path, capsys):
+def test_render_and_upsample_checks_pass_on_the_cpu(tmp_path, capfd):
     out = tmp_path / "report.json"
     assert cli.main(["bench", "gpu", "--device", "cpu", "--only", "render", "upsample", "--out", str(out)]) == 0
     report = json.loads(out.read_text())

@@ -48,22 +48,22 @@ def test_without_a_target_every_check_is_skipped():
 
 
 @pytest.mark.skipif(torch.cuda.is_available(), reason="checks the behaviour without a GPU")
-def test_no_gpu_means_skipped_checks_exit_0_and_cuda_demanded_is_an_error(capsys):
+def test_no_gpu_means_skipped_checks_exit_0_and_cuda_demanded_is_an_error(capfd):
     assert resolve_target("auto", None) is None
     with pytest.raises(ConfigError, match="--device is 'cuda'"):
         resolve_target("cuda", None)
     assert cli.main(["bench", "gpu", "--json"]) == 0
-    report = json.loads(capsys.readouterr().out)
+    report = json.loads(capfd.readouterr().out)
     assert report["gpu"] is None
     assert set(report["checks"]) == {"render", "upsample", "events", "tracker", "sample"}
     assert {c["status"] for c in report["checks"].values()} == {"skipped"}
     assert cli.main(["bench", "gpu", "--device", "cuda"]) == 2
 
 
-def test_bad_options_are_one_line_errors(capsys):
+def test_bad_options_are_one_line_errors(capfd):
     assert cli.main(["bench", "loader", "--device", "cpu"]) == 2
-    assert "apply to 'eventkubric bench gpu' only" in capsys.readouterr().err
+    assert "apply to 'eventkubric bench gpu' only" in capfd.readouterr().err
     assert cli.main(["bench", "gpu", "--device", "cpu", "--only", "renderr"]) == 2
-    assert "no such check" in capsys.readouterr().err
+    assert "no such check" in capfd.readouterr().err
     assert cli.main(["bench", "gpu", "--device", "cpu", "--only", "sample", "--keyframes", "/no/such.h5"]) == 2
-    assert "--keyframes '/no/such.h5' is not a file" in capsys.readouterr().err
+    assert "--keyframes '/no/such.h5' is not a file" in capfd.readouterr().err
