@@ -24,3 +24,17 @@ def seeded_weights(model: torch.nn.Module) -> dict[str, torch.Tensor]:
             noise *= 0.01  # small updates: outputs depend smoothly on inputs and summation order
         state[key] = noise
     return state
+
+
+FLOW_HARMONICS = slice(2, 130)  # token channels of the flow embedding's sin/cos (after the raw displacement)
+VISIBLE_LOGIT_SHIFT = 2.0  # puts the fixture's visibility logits on both sides of ETAP's 0.8 threshold
+
+
+def conditioned_weights(model: torch.nn.Module) -> dict[str, torch.Tensor]:
+    """The seeded weights made well-conditioned for end-to-end metric checks: the update transformer
+    ignores the flow embedding's harmonics (angular rates up to ~970 rad/px, which make a random-weight
+    model turn a 1e-7 input difference into 0.4 px), and the visibility bias is raised by 2."""
+    state = seeded_weights(model)
+    state["updateformer.input_transform.weight"][:, FLOW_HARMONICS] = 0
+    state["vis_predictor.0.bias"] += VISIBLE_LOGIT_SHIFT
+    return state
