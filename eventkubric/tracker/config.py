@@ -22,10 +22,19 @@ def _positive(key: str, obj: Any, *names: str) -> None:
         check_positive(f"{key}.{name}", getattr(obj, name))
 
 
+MODEL_VARIANTS = ("etap_style", "etap")
+
+
 @dataclass
 class ModelConfig:
-    """Network size; the defaults are the paper-size model (~45 M parameters)."""
+    """Network size; the defaults are the paper-size model (~45 M parameters).
 
+    `variant` "etap_style" is this project's tracker (model.py, every size key below applies); "etap" is
+    the published ETAP model (etap_model.py, fixed widths: only in_channels, num_virtual_tracks, window,
+    train_iterations and eval_iterations apply, and windows move by window / 2 as in ETAP).
+    """
+
+    variant: str = "etap_style"
     in_channels: int = 10
     encoder_width: int = 64  # channels of the first encoder stage (doubles per stage, three stages)
     feature_dim: int = 128
@@ -50,6 +59,10 @@ class ModelConfig:
             fail(f"{key}.corr_radius", f"must be >= 0, got {self.corr_radius}")
         if self.hidden_dim % self.num_heads:
             fail(f"{key}.hidden_dim", f"{self.hidden_dim} is not divisible by num_heads={self.num_heads}")
+        check_choice(f"{key}.variant", self.variant, MODEL_VARIANTS)
+        if self.variant == "etap" and self.stride * 2 != self.window:
+            fail(f"{key}.stride", f"the etap variant moves windows by half their length: set it to "
+                 f"{self.window // 2} (window {self.window})")
         if not self.stride <= self.window:
             fail(f"{key}.stride", f"must be <= window ({self.window}) so consecutive windows overlap or touch")
 
@@ -86,6 +99,7 @@ class TrainConfig:
     log_every: int = 10
     split: str = "train"
     device: str = "auto"  # auto | cpu | cuda (eventkubric.devices)
+    init_from: str = ""  # weights to start from: a published ETAP state dict or an eventkubric checkpoint
 
     def check(self, key: str) -> None:
         _positive(key, self, "steps", "batch_size", "lr", "grad_clip", "checkpoint_every", "log_every")

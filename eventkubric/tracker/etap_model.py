@@ -95,10 +95,22 @@ class Correlation:
 @dataclass
 class EtapOutput:
     tracks: torch.Tensor  # [B, T, N, 2] raster pixels
-    visibility: torch.Tensor  # [B, T, N] probabilities
+    visibility_logits: torch.Tensor  # [B, T, N]
+    fmaps: torch.Tensor  # [B, T, 128, H/4, W/4] the encoder's features
     window_tracks: list[list[torch.Tensor]]  # per window, per iteration [B, S_w, N, 2] (is_train)
-    window_visibility: list[torch.Tensor]  # per window [B, S_w, N] probabilities (is_train)
+    window_visibility_logits: list[torch.Tensor]  # per window [B, S_w, N] (is_train)
+    window_features: list[torch.Tensor]  # per window [B, S_w, N, 128] final track features (is_train)
     query_mask: torch.Tensor | None  # [B, T, N] steps at or after each query (is_train)
+
+    @property
+    def visibility(self) -> torch.Tensor:
+        """[B, T, N] probabilities, ETAP's `vis_predicted`."""
+        return torch.sigmoid(self.visibility_logits)
+
+    @property
+    def window_visibility(self) -> list[torch.Tensor]:
+        """Per window [B, S_w, N] probabilities, as in ETAP's `train_data`."""
+        return [torch.sigmoid(v) for v in self.window_visibility_logits]
 
 
 class EtapModel(nn.Module):
@@ -139,10 +151,12 @@ class EtapModel(nn.Module):
             update = self.track_feat_updater(self.norm(delta[..., 2:].reshape(-1, LATENT_DIM)))
             feats = update + track_feat.permute(0, 2, 1, 3).reshape(-1, LATENT_DIM)
             track_feat = feats.reshape(batch, points, steps, LATENT_DIM).permute(0, 2, 1, 3)
-        return predictions, self.vis_predictor(track_feat).reshape(batch, steps, points)
+        return predictions, self.vis_predictor(track_feat).reshape(batch, steps, points), track_feat
 
-    def forward(self, video: torch.Tensor, queries: torch.Tensor, iters: int = 4,
-                is_train: bool = False) -> EtapOutput:
+    def forward(self, video: torch.Tensor, queries: torch.Tensor, iters: int = 4, is_train: bool = False,
+                track_mask: torch.Tensor | None = None) -> EtapOutput:
+        """`track_mask` [B, N] (the loader's padding mask, not in ETAP): padded tracks take no part in
+        point attention; None is ETAP's behaviour."""
         batch, frames, channels, height, width = video.shape
         points, size, step = queries.shape[1], self.window, self.window // 2
         device = queries.device
@@ -160,7 +174,8 @@ class EtapModel(nn.Module):
         coords_init = query_coords.reshape(batch, 1, points, 2).expand(batch, size, points, 2).float()
         vis_init = torch.ones((batch, size, points, 1), device=device) * 10
         windows = (frames - size + step - 1) // step + 1
-        window_tracks, window_visibility = [], []
+        real = torch.ones((batch, points), dtype=torch.bool, device=device) if track_mask is None else track_mask > 0.5
+        window_tracks, window_logits, window_features = [], [], []
         overlap = size - step
         for start in range(0, step * windows, step):
             if start > 0:
@@ -169,23 +184,25 @@ class EtapModel(nn.Module):
                 prev_vis = visibility[:, start:start + overlap, :, None]
                 coords_init = torch.where(carried, _hold_last(prev, step), coords_init)
                 vis_init = torch.where(carried, _hold_last(prev_vis, step), vis_init)
-            allowed = (query_frames < start + size).reshape(batch, 1, points).repeat(1, size, 1)
+            allowed = ((query_frames < start + size) & real).reshape(batch, 1, points).repeat(1, size, 1)
             steps = torch.arange(start, start + size, device=device)
             track_mask = (query_frames[:, None, :, None] <= steps[None, :, None, None]).contiguous()
             if start > 0:
                 track_mask[:, :overlap] = False
-            preds, vis = self.refine(fmaps[:, start:start + size], coords_init, allowed.unsqueeze(-1) * track_feat,
+            preds, vis, feats = self.refine(fmaps[:, start:start + size], coords_init, allowed.unsqueeze(-1) * track_feat,
                                      vis_init, track_mask, allowed, iters)
             kept = min(frames - start, size)
             tracks[:, start:start + size] = preds[-1][:, :kept]
             visibility[:, start:start + size] = vis[:, :kept]
             if is_train:
                 window_tracks.append([p[:, :kept] for p in preds])
-                window_visibility.append(torch.sigmoid(vis[:, :kept]))
+                window_logits.append(vis[:, :kept])
+                window_features.append(feats[:, :kept])
         query_mask = None
         if is_train:
             query_mask = query_frames[:, None] <= torch.arange(frames, device=device)[None, :, None]
-        return EtapOutput(tracks, torch.sigmoid(visibility), window_tracks, window_visibility, query_mask)
+        return EtapOutput(tracks, visibility, fmaps[:, :frames], window_tracks, window_logits, window_features,
+                          query_mask)
 
 
 def _hold_last(x: torch.Tensor, extra: int) -> torch.Tensor:

@@ -3,7 +3,8 @@
 `eventkubric evaluate --checkpoint RUN/checkpoints/last.pt --data DIR --split test` prints the table and
 writes the full metrics as JSON (default: beside the checkpoint, eval_<split>.json). A published ETAP
 checkpoint (a plain state dict, e.g. ETAP_v1_cvpr25.pth) is evaluated as ETAP's inference_offline.py
-does: loader protocol "etap", 6 iterations, visible above 0.8, metrics at the input's pixels.
+does: loader protocol "etap", 6 iterations, visible above 0.8, metrics at the input's pixels; a run
+trained with model.variant "etap" is scored the same way on the loader options it was trained with.
 Every checkpoint is loaded with weights_only=True.
 """
 
@@ -19,8 +20,8 @@ from eventkubric.tracker.checkpoint import checked_checkpoint, load_weights_only
 from eventkubric.tracker.config import tracker_config_from_dict
 from eventkubric.tracker.datasets import open_dataset
 from eventkubric.tracker.etap_model import etap_model_from_state_dict, etap_predictions, is_etap_state_dict
-from eventkubric.tracker.evaluate import evaluate, format_summary
-from eventkubric.tracker.model import ETAPTracker
+from eventkubric.tracker.evaluate import evaluate, format_summary, tracker_predictions
+from eventkubric.tracker.variants import build_tracker
 
 ETAP_NUM_EVENTS, ETAP_TRAJ_PER_SAMPLE = 400_000, 500  # its event_kubric evaluation configs
 
@@ -65,11 +66,13 @@ def run(args: argparse.Namespace) -> int:
     else:
         state = checked_checkpoint(payload, args.checkpoint)
         cfg = tracker_config_from_dict(state["config"])
-        model = ETAPTracker(cfg.model)
+        model = build_tracker(cfg.model)
         model.load_state_dict(state["model"])
         dataset = open_dataset(args.data, args.split, cfg, twins=False)
-        result = evaluate(model, dataset, args.query_mode, args.batch_size, device)
-        result.update({"variant": "etap_style", "step": state["step"]})
+        etap = cfg.model.variant == "etap"  # scored as the published model is, on the run's own data options
+        result = evaluate(model, dataset, args.query_mode, args.batch_size, device,
+                          predict=etap_predictions if etap else tracker_predictions, rescale=not etap)
+        result.update({"variant": cfg.model.variant, "step": state["step"]})
     result.update({"checkpoint": str(args.checkpoint), "split": args.split})
     out = Path(args.out) if args.out else Path(args.checkpoint).with_name(f"eval_{args.split}.json")
     out.write_text(json.dumps(result, indent=2, sort_keys=True) + "\n")

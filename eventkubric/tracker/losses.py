@@ -6,6 +6,8 @@ defined: steps inside the sequence (not the repeated padding), at or after the t
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import torch
 import torch.nn.functional as F
 
@@ -88,9 +90,11 @@ def feature_alignment_loss(descriptors: torch.Tensor, twin_descriptors: torch.Te
 
 
 def twin_descriptors(fmaps: torch.Tensor, tracks: torch.Tensor, twin_fmaps: torch.Tensor,
-                     twin_tracks: torch.Tensor, time_index: torch.Tensor | None = None
+                     twin_tracks: torch.Tensor, time_index: torch.Tensor | None = None,
+                     sample: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] = sample_features
                      ) -> tuple[torch.Tensor, torch.Tensor]:
     """Descriptors at the ground-truth tracks of a sample and of its twin (track k of the twin is track k
-    of the sample), both in the twin's step order so entry j of one pairs with entry j of the other."""
-    d = mirror_steps(sample_features(fmaps, tracks), time_index)
-    return d, sample_features(twin_fmaps, twin_tracks)
+    of the sample), both in the twin's step order so entry j of one pairs with entry j of the other.
+    `sample(fmaps, xy)` reads features where the model reads its own (the model's `descriptors`)."""
+    d = mirror_steps(sample(fmaps, tracks), time_index)
+    return d, sample(twin_fmaps, twin_tracks)

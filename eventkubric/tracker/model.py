@@ -115,6 +115,15 @@ class ETAPTracker(nn.Module):
         tracks = torch.where(before_query[..., None], q_xy[:, None], tracks)
         return TrackerOutput(tracks, vis_logits, windows, fmaps)
 
+    def training_output(self, representations: torch.Tensor, queries: torch.Tensor,
+                        track_mask: torch.Tensor | None = None) -> TrackerOutput:
+        """What the training objective reads (the interface both model variants offer)."""
+        return self(representations, queries, track_mask=track_mask)
+
+    def descriptors(self, fmaps: torch.Tensor, xy: torch.Tensor) -> torch.Tensor:
+        """Features [B, T, N, D] at pixel positions xy [B, T, N, 2], read as the tracker reads them."""
+        return sample_features(fmaps, xy)
+
     def _initial_state(self, start: int, q_t: torch.Tensor, q_xy: torch.Tensor, query_desc: torch.Tensor,
                        previous: WindowOutput | None):
         """Positions, visibility probabilities and descriptors a window starts from."""

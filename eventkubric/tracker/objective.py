@@ -8,7 +8,7 @@ from torch import nn
 from eventkubric.tracker.config import LossConfig
 from eventkubric.tracker.losses import (feature_alignment_loss, mirror_steps, track_loss, twin_descriptors,
                                         visibility_loss)
-from eventkubric.tracker.model import ETAPTracker
+from eventkubric.tracker.variants import Tracker
 
 
 class TrainingObjective(nn.Module):
@@ -19,7 +19,7 @@ class TrainingObjective(nn.Module):
     The loader's `track_mask` (padded tracks) is honoured everywhere.
     """
 
-    def __init__(self, tracker: ETAPTracker, cfg: LossConfig) -> None:
+    def __init__(self, tracker: Tracker, cfg: LossConfig) -> None:
         super().__init__()
         self.tracker = tracker
         self.cfg = cfg
@@ -27,13 +27,14 @@ class TrainingObjective(nn.Module):
     def forward(self, batch: dict, align: bool) -> dict[str, torch.Tensor]:
         queries, tracks, visibility = batch["queries"], batch["tracks"], batch["visibility"]
         track_mask = batch.get("track_mask")
-        out = self.tracker(batch["representations"], queries, track_mask=track_mask)
+        out = self.tracker.training_output(batch["representations"], queries, track_mask)
         losses = {"track": track_loss(out, tracks, visibility, queries, self.cfg.iteration_gamma, track_mask),
                   "visibility": visibility_loss(out, visibility, queries, track_mask)}
         if align and "twin_representations" in batch and self.cfg.alignment_weight > 0:
             twin_fmaps = self.tracker.encode(batch["twin_representations"])
             time_index = batch.get("twin_time_index")
-            d, d_twin = twin_descriptors(out.fmaps, tracks, twin_fmaps, batch["twin_tracks"], time_index)
+            d, d_twin = twin_descriptors(out.fmaps, tracks, twin_fmaps, batch["twin_tracks"], time_index,
+                                         self.tracker.descriptors)
             mask = (mirror_steps(visibility, time_index) > 0.5) & (batch["twin_visibility"] > 0.5)
             if track_mask is not None:
                 mask &= track_mask[:, None, :] > 0.5

@@ -1,6 +1,7 @@
 """The training loop: AdamW + one-cycle, gradient clipping, exact resume, CSV loss log, progress bar.
 
-A run folder holds `config.json`, `losses.csv` and `checkpoints/last.pt`. Training in a folder that
+`model.variant` picks the tracker (variants.py); `train.init_from` starts from given weights, e.g. a
+published ETAP state dict to fine-tune. A run folder holds `config.json`, `losses.csv` and `checkpoints/last.pt`. Training in a folder that
 already has a checkpoint resumes it: model, optimiser, schedule, RNG states and the position inside the
 epoch are restored, so the resumed run produces the same losses as an uninterrupted one.
 """
@@ -23,9 +24,9 @@ from eventkubric.errors import ConfigError, InputError
 from eventkubric.tracker import distributed
 from eventkubric.tracker.checkpoint import load_checkpoint, restore_rng, rng_state, save_checkpoint
 from eventkubric.tracker.config import TrackerConfig
-from eventkubric.tracker.model import ETAPTracker
 from eventkubric.tracker.objective import TrainingObjective
 from eventkubric.tracker.sampler import ResumableSampler
+from eventkubric.tracker.variants import build_tracker, load_initial_weights
 
 LOG_COLUMNS = ["step", "epoch", "lr", "total", "track", "visibility", "alignment", "seconds"]
 
@@ -97,7 +98,9 @@ def train(cfg: TrackerConfig, dataset: Dataset, run_dir: str | Path, stop_after:
         raise ConfigError(f"config key 'model.in_channels': the data has {channels} channels per "
                           f"representation, the model expects {cfg.model.in_channels}; make them equal")
     torch.manual_seed(cfg.train.seed)
-    tracker = ETAPTracker(cfg.model)
+    tracker = build_tracker(cfg.model)
+    if cfg.train.init_from:  # a resumed run takes its checkpoint's weights below instead
+        load_initial_weights(tracker, cfg.train.init_from)
     objective = TrainingObjective(tracker, cfg.loss).to(ctx.device)
     optimiser, schedule = build_optimiser(objective, cfg)
     state = _resume_state(run_dir, cfg)
