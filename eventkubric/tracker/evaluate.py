@@ -78,7 +78,8 @@ def evaluate(model: torch.nn.Module, dataset: Dataset, query_mode: str = "first"
                 for key, value in scores.items():
                     per_video[name].setdefault(key, []).append(value)
             videos += 1
-    result: dict = {"num_videos": videos, "query_mode": query_mode}
+    result: dict = {"num_videos": videos, "query_mode": query_mode,
+                    "scored_at": f"{TAPVID_RESOLUTION}x{TAPVID_RESOLUTION}" if rescale else "input pixels"}
     for name, scores in per_video.items():
         result[name] = {key: float(np.nanmean(np.concatenate(values))) for key, values in scores.items()}
     return result
@@ -90,5 +91,5 @@ def format_summary(result: dict) -> str:
     for name in ("model", "zero_motion"):
         lines.append(f"{name:<12}" + "".join(f"{result[name][k]:>28.4f}" for k in SUMMARY_KEYS))
     lines.append(f"({result['num_videos']} videos, query mode '{result['query_mode']}', thresholds "
-                 "1/2/4/8/16 px at 256x256)")
+                 f"1/2/4/8/16 px at {result['scored_at']})")
     return "\n".join(lines)

@@ -35,6 +35,8 @@ def test_names_paths_and_overrides(tmp_path):
     (["loss.iteration_gamma=1.5"], "loss.iteration_gamma"),
     (["train.device=tpu"], "train.device"),
     (["data.options=3"], "data.options"),
+    (["model.variant=cotracker"], "model.variant"),
+    (["model.variant=etap", "model.stride=2"], "half their length"),
 ])
 def test_bad_values_are_rejected_with_the_key(overrides, message):
     with pytest.raises(ConfigError, match=message):

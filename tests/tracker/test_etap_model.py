@@ -48,3 +48,18 @@ def test_forward_equals_etaps_on_the_same_inputs_and_weights(seeded_model, refer
     window_vis = np.stack([v.numpy() for v in train.window_visibility])
     assert np.abs(window_vis - reference["train_vis"]).max() <= 1e-5
     assert np.array_equal(train.query_mask.numpy(), reference["train_mask"])
+
+
+def test_padded_tracks_take_no_part_in_point_attention():
+    """The loader's track_mask (not in ETAP): moving a padded track changes no real track's output."""
+    torch.manual_seed(0)
+    model = EtapModel(in_channels=2, num_virtual_tracks=4, model_resolution=(32, 32)).eval()
+    video = torch.randn(1, 8, 2, 32, 32)
+    queries = torch.tensor([[[0, 4.0, 5.0], [0, 9.0, 3.0], [0, 2.0, 2.0]]])
+    moved = queries.clone()
+    moved[0, 2, 1:] = torch.tensor([25.0, 20.0])
+    mask = torch.tensor([[1.0, 1.0, 0.0]])
+    with torch.no_grad():
+        a, b = (model(video, q, iters=1, track_mask=mask).tracks[..., :2, :] for q in (queries, moved))
+        c = model(video, moved, iters=1).tracks[..., :2, :]
+    assert torch.equal(a, b) and not torch.allclose(a, c)

@@ -7,6 +7,7 @@ on 2 cores. It starts from the conditioned seeded weights (etap_weights.py), who
 """
 
 import json
+from pathlib import Path
 
 import pytest
 import torch
@@ -18,10 +19,11 @@ from eventkubric.tracker.checkpoint import load_checkpoint, save_checkpoint
 from eventkubric.tracker.objective import TrainingObjective
 from eventkubric.tracker.synthetic import MovingBlobsDataset
 from eventkubric.tracker.train import read_log, train
-from eventkubric.tracker.variants import EtapTracker, build_tracker
+from eventkubric.tracker.variants import build_tracker
 from tests.tracker.etap_weights import conditioned_weights
 
 LOSSES = ("total", "track", "visibility", "alignment")
+ETAP_LAYOUT = Path(__file__).parent / "fixtures" / "etap_model" / "etap_state_dict_shapes.json"
 
 
 @pytest.fixture
@@ -55,7 +57,7 @@ def test_etap_variant_fine_tunes_from_given_weights_and_its_loss_falls(etap_conf
     assert sum(r["total"] for r in last) / 3 < log[0]["total"] / 2
     assert all(r["alignment"] > 0 for r in log)  # L_fa on the loader's twins from step 1
     checkpoint = load_checkpoint(tmp_path / "run" / "checkpoints" / "last.pt")
-    assert set(checkpoint["model"]) == set(EtapTracker(cfg.model).state_dict())  # ETAP's layout
+    assert list(checkpoint["model"]) == list(json.loads(ETAP_LAYOUT.read_text()))  # ETAP's keys, in order
 
 
 def test_etap_variant_resumes_with_the_same_losses_and_evaluates_as_etap(etap_config, tmp_path):
