@@ -23,7 +23,7 @@ from eventkubric.data.compact import expand_batch
 from eventkubric.errors import ConfigError, InputError
 from eventkubric.tracker import distributed
 from eventkubric.tracker.checkpoint import load_checkpoint, restore_rng, rng_state, save_checkpoint
-from eventkubric.tracker.config import TrackerConfig
+from eventkubric.tracker.config import TrackerConfig, tracker_config_from_dict
 from eventkubric.tracker.objective import TrainingObjective
 from eventkubric.tracker.sampler import ResumableSampler
 from eventkubric.tracker.variants import build_tracker, load_initial_weights
@@ -78,7 +78,7 @@ def _resume_state(run_dir: Path, cfg: TrackerConfig) -> dict | None:
     if not path.is_file():
         return None
     state = load_checkpoint(path)
-    if state["config"] != cfg.to_dict():
+    if tracker_config_from_dict(state["config"]).to_dict() != cfg.to_dict():  # keys added since: defaults
         raise ConfigError(f"'{run_dir}' holds a run trained with a different config; pass a new --out "
                           "folder or the same config to resume it")
     return state

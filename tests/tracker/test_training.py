@@ -152,3 +152,18 @@ def test_sampler_shards_ranks_and_starts_mid_epoch():
     assert list(again) == shards[1][2:] and len(again) == 1
     again.set_position(1, 0)
     assert list(again) != shards[1]  # a new permutation per epoch
+
+
+def test_a_run_from_before_a_config_key_was_added_still_resumes(tiny_config, tmp_path):
+    """Checkpoint configs lacking later keys (model.variant, train.init_from) compare with their defaults."""
+    from eventkubric.tracker.checkpoint import save_checkpoint
+
+    tiny_config.train.steps = 3
+    data = MovingBlobsDataset(num_samples=1, num_steps=8, num_tracks=8)
+    train(tiny_config, data, tmp_path, stop_after=2, progress=False)
+    path = tmp_path / "checkpoints" / "last.pt"
+    state = load_checkpoint(path)
+    del state["config"]["model"]["variant"], state["config"]["train"]["init_from"], state["format"]
+    save_checkpoint(path, state)
+    train(tiny_config, data, tmp_path, progress=False)
+    assert [r["step"] for r in read_log(tmp_path)] == [1, 2, 3]
