@@ -102,6 +102,23 @@ class TimedIterator:
             crash.mark_stage("events")
 
 
+class StageClock:
+    """Wall seconds per stage, and the stage this process is in, named if the process crashes there."""
+
+    def __init__(self) -> None:
+        self.timings: dict[str, float] = {}
+        self._last, self._current = time.perf_counter(), ""
+
+    def enter(self, stage: str) -> None:
+        """Charge the time since the last call to the stage that just ended; `stage` ('' for none) begins."""
+        now = time.perf_counter()
+        if self._current:
+            self.timings[self._current] = self.timings.get(self._current, 0.0) + now - self._last
+        self._last, self._current = now, stage
+        if stage:
+            crash.mark_stage(stage)
+
+
 @contextmanager
 def stage_output_to(path: Path) -> Iterator[None]:
     """Send what stages print at the file-descriptor level (Blender writes lines per frame from C) to a
@@ -127,58 +144,58 @@ def _set_threads(threads: int) -> None:
 def build_sample(cfg: Config, dataset_cfg: dict[str, Any], index: int, seed: int, attempt: int, split: str,
                  work: Path) -> tuple[Path, dict[str, float]]:
     """Run stages 1-7 for one seed into `work/`; returns the packed file (not yet published) and timings."""
-    from eventkubric.events import sample_thresholds, write_events
     from eventkubric.render import render_sample
     from eventkubric.scene import sample_scene, simulate
-    from eventkubric.tracks import compute_tracks, write_tracks
-    from eventkubric.upsample import upsample_frames
 
     _set_threads(cfg.render.threads)
-    timings: dict[str, float] = {}
-    clock, current = time.perf_counter(), ""
-
-    def enter(stage: str) -> None:
-        """Time the stage that just ended and mark the next one (named if the process crashes in it)."""
-        nonlocal clock, current
-        now = time.perf_counter()
-        if current:
-            timings[current] = timings.get(current, 0.0) + now - clock
-        clock, current = now, stage
-        crash.mark_stage(stage)
-
-    enter("scene")
+    clock = StageClock()
+    clock.enter("scene")
     spec = sample_scene(cfg, seed, index)
-    enter("simulate")
+    clock.enter("simulate")
     trajectories = simulate(spec, cfg)
-    enter("render")
+    clock.enter("render")
     packed = work / "packed.h5"
     with h5py.File(work / "work.h5", "w") as h5:
         render_sample(spec, trajectories, cfg, h5)
-        enter("events")
-        events_rng = stage_rng(seed, index, "events")
-        c_pos, c_neg = sample_thresholds(events_rng, cfg.events)
-        frames = TimedIterator(upsample_frames(h5["frames"], cfg))
-        num_events = write_events(frames, h5, cfg.events, c_pos, c_neg, events_rng)
-        enter("tracks")
-        timings["upsample"] = frames.seconds
-        timings["events"] -= frames.seconds
-        write_tracks(h5, compute_tracks(h5, cfg.tracks, stage_rng(seed, index, "tracks")),
-                     cfg.output.compression_level)
-        enter("pack")
-        drop = [f"frames/{name}" for name in ANNOTATIONS if name not in cfg.output.annotations]
-        attrs = {"format_version": FORMAT_VERSION, "eventkubric_version": __version__, "index": index,
-                 "seed": seed, "dataset_seed": cfg.dataset.seed, "attempt": attempt, "split": split,
-                 "config": json.dumps(dataset_cfg, sort_keys=True), "num_events": int(num_events),
-                 "contrast_threshold_pos": float(c_pos), "contrast_threshold_neg": float(c_neg)}
-        pack(h5, packed, drop, attrs)
-    enter("")
+        attrs = {"index": index, "seed": seed, "dataset_seed": cfg.dataset.seed, "attempt": attempt,
+                 "split": split, "config": json.dumps(dataset_cfg, sort_keys=True)}
+        upsample_seconds = finish_sample(h5, cfg, attrs, packed, clock)
+    timings = dict(clock.timings, upsample=upsample_seconds,
+                   events=clock.timings["events"] - upsample_seconds)
     with h5py.File(packed, "r+") as out:
         out.attrs["timings"] = json.dumps(timings, sort_keys=True)
         out.attrs["content_sha256"] = json.dumps(content_digests(out), sort_keys=True)
     return packed, timings
 
 
-def _describe(exc: BaseException) -> str:
+def finish_sample(h5: h5py.File, cfg: Config, attrs: dict[str, Any], packed: Path, clock: StageClock) -> float:
+    """Stages 4-7 on a file that holds the rendered frames: upsample and events (interleaved), tracks,
+    pack into `packed`. `attrs` holds index, seed and the rest of the sample's own attributes. `clock`
+    enters each stage; returns the seconds spent upsampling (included in clock's 'events')."""
+    from eventkubric.events import sample_thresholds, write_events
+    from eventkubric.tracks import compute_tracks, write_tracks
+    from eventkubric.upsample import upsample_frames
+
+    seed, index = attrs["seed"], attrs["index"]
+    clock.enter("events")
+    events_rng = stage_rng(seed, index, "events")
+    c_pos, c_neg = sample_thresholds(events_rng, cfg.events)
+    frames = TimedIterator(upsample_frames(h5["frames"], cfg))
+    num_events = write_events(frames, h5, cfg.events, c_pos, c_neg, events_rng)
+    clock.enter("tracks")
+    write_tracks(h5, compute_tracks(h5, cfg.tracks, stage_rng(seed, index, "tracks")),
+                 cfg.output.compression_level)
+    clock.enter("pack")
+    drop = [f"frames/{name}" for name in ANNOTATIONS if name not in cfg.output.annotations]
+    pack(h5, packed, drop, {"format_version": FORMAT_VERSION, "eventkubric_version": __version__, **attrs,
+                            "num_events": int(num_events), "contrast_threshold_pos": float(c_pos),
+                            "contrast_threshold_neg": float(c_neg)})
+    clock.enter("")
+    return frames.seconds
+
+
+def describe_error(exc: BaseException) -> str:
+    """One line: the type, the first line of the message and where it was raised."""
     first = str(exc).splitlines()[0] if str(exc) else ""
     where = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
     place = f" at {Path(where.filename).name}:{where.lineno}" if where else ""
@@ -208,13 +225,13 @@ def generate_sample(job: SampleJob) -> SampleOutcome:
                     packed, outcome.timings = build_sample(cfg, job.config, job.index, seed, attempt,
                                                            job.split, work)
             except RETRYABLE as exc:
-                outcome.errors.append(f"attempt {attempt} (seed {seed}): {_describe(exc)}")
+                outcome.errors.append(f"attempt {attempt} (seed {seed}): {describe_error(exc)}")
                 continue
             except EventKubricError as exc:
                 shutil.rmtree(work, ignore_errors=True)
                 return replace(outcome, status="fatal", errors=[str(exc)])
             except Exception as exc:  # a crashed stage (e.g. Blender) is one failed attempt, not the run's end
-                outcome.errors.append(f"attempt {attempt} (seed {seed}): {_describe(exc)}")
+                outcome.errors.append(f"attempt {attempt} (seed {seed}): {describe_error(exc)}")
                 continue
             publish(packed, root, job.index)
             shutil.rmtree(work, ignore_errors=True)

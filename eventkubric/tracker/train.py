@@ -1,6 +1,7 @@
 """The training loop: AdamW + one-cycle, gradient clipping, exact resume, CSV loss log, progress bar.
 
-A run folder holds `config.json`, `losses.csv` and `checkpoints/last.pt`. Training in a folder that
+`model.variant` picks the tracker (variants.py); `train.init_from` starts from given weights, e.g. a
+published ETAP state dict to fine-tune. A run folder holds `config.json`, `losses.csv` and `checkpoints/last.pt`. Training in a folder that
 already has a checkpoint resumes it: model, optimiser, schedule, RNG states and the position inside the
 epoch are restored, so the resumed run produces the same losses as an uninterrupted one.
 """
@@ -18,13 +19,14 @@ from torch.utils.data import DataLoader, Dataset
 from tqdm import tqdm
 
 from eventkubric.atomic import remove_stale_partials
+from eventkubric.data.compact import expand_batch
 from eventkubric.errors import ConfigError, InputError
 from eventkubric.tracker import distributed
 from eventkubric.tracker.checkpoint import load_checkpoint, restore_rng, rng_state, save_checkpoint
-from eventkubric.tracker.config import TrackerConfig
-from eventkubric.tracker.model import ETAPTracker
+from eventkubric.tracker.config import TrackerConfig, tracker_config_from_dict
 from eventkubric.tracker.objective import TrainingObjective
 from eventkubric.tracker.sampler import ResumableSampler
+from eventkubric.tracker.variants import build_tracker, load_initial_weights
 
 LOG_COLUMNS = ["step", "epoch", "lr", "total", "track", "visibility", "alignment", "seconds"]
 
@@ -33,6 +35,11 @@ def to_device(batch, device: torch.device):
     if isinstance(batch, dict):
         return {key: to_device(value, device) for key, value in batch.items()}
     return batch.to(device, non_blocking=True) if isinstance(batch, torch.Tensor) else batch
+
+
+def device_batch(batch: dict, device: torch.device, dataset: Dataset) -> dict:
+    """The batch on the device, compact (integer-count) items normalised there as the dataset would."""
+    return expand_batch(to_device(batch, device), getattr(dataset, "normalize", "none"))
 
 
 def _worker_threads(_: int) -> None:
@@ -71,7 +78,7 @@ def _resume_state(run_dir: Path, cfg: TrackerConfig) -> dict | None:
     if not path.is_file():
         return None
     state = load_checkpoint(path)
-    if state["config"] != cfg.to_dict():
+    if tracker_config_from_dict(state["config"]).to_dict() != cfg.to_dict():  # keys added since: defaults
         raise ConfigError(f"'{run_dir}' holds a run trained with a different config; pass a new --out "
                           "folder or the same config to resume it")
     return state
@@ -91,7 +98,9 @@ def train(cfg: TrackerConfig, dataset: Dataset, run_dir: str | Path, stop_after:
         raise ConfigError(f"config key 'model.in_channels': the data has {channels} channels per "
                           f"representation, the model expects {cfg.model.in_channels}; make them equal")
     torch.manual_seed(cfg.train.seed)
-    tracker = ETAPTracker(cfg.model)
+    tracker = build_tracker(cfg.model)
+    if cfg.train.init_from:  # a resumed run takes its checkpoint's weights below instead
+        load_initial_weights(tracker, cfg.train.init_from)
     objective = TrainingObjective(tracker, cfg.loss).to(ctx.device)
     optimiser, schedule = build_optimiser(objective, cfg)
     state = _resume_state(run_dir, cfg)
@@ -130,7 +139,7 @@ def train(cfg: TrackerConfig, dataset: Dataset, run_dir: str | Path, stop_after:
                             num_workers=cfg.train.num_workers, worker_init_fn=_worker_threads,
                             generator=torch.Generator().manual_seed(cfg.train.seed * 7919 + epoch))
         for batch in loader:
-            losses = model(to_device(batch, ctx.device), align=step >= cfg.loss.fa_start_step)
+            losses = model(device_batch(batch, ctx.device, dataset), align=step >= cfg.loss.fa_start_step)
             optimiser.zero_grad(set_to_none=True)
             losses["total"].backward()
             torch.nn.utils.clip_grad_norm_(objective.parameters(), cfg.train.grad_clip)

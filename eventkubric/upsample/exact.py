@@ -26,7 +26,8 @@ import torch.nn.functional as F
 from torch import Tensor
 
 from eventkubric.config import UpsampleConfig
-from eventkubric.upsample.interpolators import FramePair, resolve_device
+from eventkubric.devices import torch_device
+from eventkubric.upsample.interpolators import FramePair
 from eventkubric.upsample.splat import forward_splat, nearer
 
 SAME_SURFACE_DEPTH_CHANGE = 0.1  # relative; a larger change between the keyframes is another surface
@@ -95,7 +96,7 @@ class ExactFlowInterpolator:
     needs_depth = True
 
     def __init__(self, cfg: UpsampleConfig):
-        self.device = resolve_device(cfg.device)
+        self.device = torch_device(cfg.device, "upsample.device")
 
     @torch.no_grad()
     def __call__(self, pair: FramePair, fractions: Sequence[float]) -> np.ndarray:
