@@ -23,6 +23,8 @@ Range = tuple[float, float]
 IntRange = tuple[int, int]
 Vec3 = tuple[float, float, float]
 DEVICES = ("auto", "cpu", "gpu")
+DENOISE_PREFILTERS = ("accurate", "fast", "none")
+DENOISE_QUALITIES = ("high", "balanced", "fast")
 
 
 def fail(key: str, message: str) -> typing.NoReturn:
@@ -74,6 +76,16 @@ class RenderConfig:
     denoise: bool = True
     device: str = "auto"  # auto | cpu | gpu
     threads: int = 0  # 0: all cores given to this worker
+    # Cycles' cost levers of the beauty render (docs/render.md has what each buys and costs)
+    adaptive_threshold: float = 0.0  # noise level at which a pixel stops sampling; 0: adaptive sampling off
+    adaptive_min_samples: int = 0  # samples before the adaptive test; 0: Cycles' automatic choice
+    max_bounces: int = 12  # Blender's default light path lengths, which Kubric keeps
+    diffuse_bounces: int = 4
+    glossy_bounces: int = 4
+    transmission_bounces: int = 12
+    transparent_bounces: int = 8
+    denoise_prefilter: str = "accurate"  # OIDN's cleaning of its albedo/normal guides: accurate | fast | none
+    denoise_quality: str = "high"  # OIDN's network size: high | balanced | fast
 
     def check(self, key: str) -> None:
         for name in ("width", "height", "num_frames", "fps", "samples"):
@@ -81,6 +93,10 @@ class RenderConfig:
         if self.num_frames < 2:
             fail(f"{key}.num_frames", f"need at least 2 frames, got {self.num_frames}")
         check_choice(f"{key}.device", self.device, DEVICES)
+        check_non_negative(key, self, "adaptive_threshold", "adaptive_min_samples", "max_bounces",
+                           "diffuse_bounces", "glossy_bounces", "transmission_bounces", "transparent_bounces")
+        check_choice(f"{key}.denoise_prefilter", self.denoise_prefilter, DENOISE_PREFILTERS)
+        check_choice(f"{key}.denoise_quality", self.denoise_quality, DENOISE_QUALITIES)
         if self.threads < 0:
             fail(f"{key}.threads", "must be >= 0 (0 uses every core)")
 

@@ -21,7 +21,9 @@ from eventkubric.errors import RenderError
 
 DATA_PASSES = ("use_pass_z", "use_pass_normal", "use_pass_vector", "use_pass_object_index")
 GPU_BACKENDS = ("OPTIX", "CUDA")
-BEAUTY_MAX_BOUNCES = 12  # Blender's default light path length
+BOUNCE_LIMITS = {"max_bounces": "max_bounces", "diffuse_bounces": "diffuse_bounces",
+                 "glossy_bounces": "glossy_bounces", "transmission_bounces": "transmission_bounces",
+                 "transparent_bounces": "transparent_max_bounces"}  # RenderConfig field -> Cycles property
 _LIBC = ctypes.CDLL(None)
 
 
@@ -122,16 +124,22 @@ def _set_normal_maps(strength: float) -> None:
 def use_beauty(scene: bpy.types.Scene, cfg: RenderConfig) -> None:
     """Many samples, the default Blackman-Harris 1.5 px filter, OpenImageDenoise if asked.
 
-    Adaptive sampling is off so every pixel gets `cfg.samples`: cost and noise level do not depend on
-    the content, and the 16-vs-64-sample figures mean what they say.
+    OIDN always gets the albedo and normal guides. Adaptive sampling (`adaptive_threshold` > 0) lets a
+    pixel stop once its noise estimate is below the threshold, so cost depends on content.
     """
     cycles = scene.cycles
     cycles.samples = cfg.samples
-    cycles.use_adaptive_sampling = False
+    cycles.use_adaptive_sampling = cfg.adaptive_threshold > 0
+    cycles.adaptive_threshold = cfg.adaptive_threshold
+    cycles.adaptive_min_samples = cfg.adaptive_min_samples
     cycles.pixel_filter_type = "BLACKMAN_HARRIS"
     cycles.filter_width = 1.5
     cycles.use_denoising = cfg.denoise
-    cycles.max_bounces = BEAUTY_MAX_BOUNCES
+    cycles.denoising_input_passes = "RGB_ALBEDO_NORMAL"
+    cycles.denoising_prefilter = cfg.denoise_prefilter.upper()
+    cycles.denoising_quality = cfg.denoise_quality.upper()
+    for field, prop in BOUNCE_LIMITS.items():
+        setattr(cycles, prop, getattr(cfg, field))
     _set_data_passes(scene, False)
     _set_normal_maps(1.0)
 

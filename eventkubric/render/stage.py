@@ -61,6 +61,7 @@ def render_sample(spec: SceneSpec, traj: Trajectories, cfg: Config, h5file: h5py
                     write_previews(Path(preview_dir), k, arrays)
     timings = clock.totals()
     timings["seconds_per_frame"] = timings["total_s"] / spec.num_frames
+    timings["steady_cpu_s_per_frame"] = clock.steady_cpu_per_frame(("beauty", "data"))
     timings["device"] = device
     timings["num_frames"] = spec.num_frames
     return timings
@@ -72,6 +73,7 @@ class _Clock:
     def __init__(self):
         self.wall: dict[str, float] = {}
         self.cpu: dict[str, float] = {}
+        self.cpu_calls: dict[str, list[float]] = {}
 
     @contextlib.contextmanager
     def __call__(self, phase: str):
@@ -80,7 +82,15 @@ class _Clock:
             yield
         finally:
             self.wall[phase] = self.wall.get(phase, 0.0) + time.perf_counter() - wall
-            self.cpu[phase] = self.cpu.get(phase, 0.0) + time.process_time() - cpu
+            spent = time.process_time() - cpu
+            self.cpu[phase] = self.cpu.get(phase, 0.0) + spent
+            self.cpu_calls.setdefault(phase, []).append(spent)
+
+    def steady_cpu_per_frame(self, phases: tuple[str, ...]) -> float:
+        """Mean CPU seconds per frame of `phases` after the first frame, whose render also syncs the scene
+        into Cycles (BVH, shaders, world map): the per-frame cost of a long video."""
+        per_frame = np.sum([self.cpu_calls.get(p, [0.0]) for p in phases], axis=0)
+        return float(np.mean(per_frame[1:] if len(per_frame) > 1 else per_frame))
 
     def totals(self) -> dict:
         out = {f"{p}_s": v for p, v in self.wall.items()} | {f"{p}_cpu_s": v for p, v in self.cpu.items()}
