@@ -1,39 +1,32 @@
-"""`eventkubric bench render`: render cost per frame, annotation overhead, denoised 16 vs 64 samples.
+"""`eventkubric bench render`: each render cost lever's speed-up and its cost in image and event fidelity.
 
-All figures are measured side by side in one process on the same scenes (scene stage, seed 0, index 0),
-because these machines are shared and absolute times drift; ratios are given on process CPU time too,
-which a busy machine inflates far less than wall time.
+Every variant (`render.levers`) renders the same scene (paper preset, seed 4, 2 frames at 256², `--quick`
+64²) and is scored against a 256-sample render of the same frames with otherwise baseline settings:
+- speed: steady-state process CPU seconds per frame (frames after the first, whose render also syncs the
+  scene into Cycles), which a shared, busy machine inflates far less than wall time; the baseline is
+  rendered first and last and its best time kept;
+- image: PSNR of the sRGB frames;
+- events: each clip is upsampled and run through ESIM as the pipeline does (the sample's thresholds), and
+  compared with the reference clip's events by `upsample.fidelity.event_fidelity`.
 """
 
 from __future__ import annotations
 
-import dataclasses
+import contextlib
+import json
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
+from unittest import mock
 
 import h5py
 import numpy as np
 
 from eventkubric.config import Config, load_config
+from eventkubric.render.levers import BASELINE, LEVERS, QUICK_LEVERS, Lever
 
-PRESETS = {"smoke": 2, "preview": 1}  # preset -> repeats of each variant (ABBA order, best time kept)
-
-
-def _scene(cfg: Config):
-    from eventkubric.scene import sample_scene, simulate
-
-    spec = sample_scene(cfg, cfg.dataset.seed, 0)
-    return spec, simulate(spec, cfg)
-
-
-def _render(spec, traj, cfg: Config, folder: Path, name: str, annotations: bool = True) -> tuple[dict, np.ndarray]:
-    """Timings and the rgb frames of one render into a scratch sample file."""
-    from eventkubric.render.stage import render_sample
-
-    with h5py.File(folder / f"{name}.h5", "w") as h5file:
-        timings = render_sample(spec, traj, cfg, h5file, annotations=annotations)
-        rgb = h5file["frames/rgb"][:]
-    return timings, rgb
+REFERENCE_SAMPLES = 256
+TARGETS = {"psnr_db": 40.0, "count_ratio": (0.97, 1.03), "pixel_correlation": 0.99}
 
 
 def psnr(a: np.ndarray, b: np.ndarray) -> float:
@@ -42,67 +35,102 @@ def psnr(a: np.ndarray, b: np.ndarray) -> float:
     return float("inf") if mse == 0 else float(10.0 * np.log10(255.0**2 / mse))
 
 
-def _with_render(cfg: Config, **changes) -> Config:
-    return dataclasses.replace(cfg, render=dataclasses.replace(cfg.render, **changes))
+def meets_targets(scores: dict) -> bool:
+    """True when image and (where measured) event fidelity are within the issue's targets."""
+    low, high = TARGETS["count_ratio"]
+    return bool(scores["psnr_db"] >= TARGETS["psnr_db"]
+                and low <= scores.get("count_ratio", 1.0) <= high
+                and scores.get("pixel_correlation", 1.0) >= TARGETS["pixel_correlation"])
 
 
-def _best(runs: list[dict]) -> dict:
-    """Per-key minimum over repeated runs: the least disturbed measurement on a shared machine."""
-    return {key: min(r[key] for r in runs) if isinstance(runs[0][key], float) else runs[0][key]
-            for key in runs[0]}
+@contextlib.contextmanager
+def _tweaked(tweak: Callable | None):
+    """Apply `tweak` to every scene `render_sample` builds, right after the engine is configured."""
+    if tweak is None:
+        yield
+        return
+    from eventkubric.render import engine
+
+    configure = engine.configure_engine
+
+    def configure_then_tweak(scene, *args):
+        device = configure(scene, *args)
+        tweak(scene)
+        return device
+
+    with mock.patch.object(engine, "configure_engine", configure_then_tweak):
+        yield
 
 
-def _annotation_overhead(preset: str, repeats: int, quick: bool, folder: Path) -> dict:
-    cfg = load_config(preset)
-    if quick:
-        cfg = _with_render(cfg, num_frames=min(cfg.render.num_frames, 4))
-    spec, traj = _scene(cfg)
-    runs = {False: [], True: []}
-    for annotations in (i % 4 in (1, 2) for i in range(2 * repeats)):  # beauty, full, full, beauty, ...
-        runs[annotations].append(_render(spec, traj, cfg, folder, f"{preset}_{annotations}", annotations)[0])
-    beauty, full = _best(runs[False]), _best(runs[True])
-    size = f"{spec.camera.width}x{spec.camera.height}"
-    return {
-        f"{preset}_frames": spec.num_frames,
-        f"{preset}_size": size,
-        f"{preset}_samples": cfg.render.samples,
-        f"{preset}_objects": len(spec.objects),
-        f"{preset}_seconds_per_frame": full["seconds_per_frame"],
-        f"{preset}_cpu_seconds_per_frame": full["total_cpu_s"] / spec.num_frames,
-        f"{preset}_beauty_only_seconds_per_frame": beauty["seconds_per_frame"],
-        f"{preset}_beauty_only_cpu_seconds_per_frame": beauty["total_cpu_s"] / spec.num_frames,
-        f"{preset}_data_pass_cpu_seconds_per_frame": full["data_cpu_s"] / spec.num_frames,
-        f"{preset}_scene_build_seconds": full["build_s"],
-        f"{preset}_full_to_beauty_ratio": full["total_s"] / beauty["total_s"],
-        f"{preset}_full_to_beauty_cpu_ratio": full["total_cpu_s"] / beauty["total_cpu_s"],
-        "device": full["device"],
-    }
+def _clip_events(frames: h5py.Group, cfg: Config, seed: int) -> np.ndarray:
+    from eventkubric.upsample.fidelity_bench import _events
+    from eventkubric.upsample.stream import upsample_frames
+
+    return _events(upsample_frames(frames, cfg), cfg, seed)[0]
 
 
-def _denoise_samples(quick: bool, folder: Path) -> dict:
-    """Denoised 16 vs 64 samples on the preview scene: cost per frame and PSNR between the two."""
-    cfg = load_config("preview")
-    cfg = _with_render(cfg, num_frames=2 if quick else 4, denoise=True)
-    spec, traj = _scene(cfg)
-    low, low_rgb = _render(spec, traj, _with_render(cfg, samples=16), folder, "spp16", annotations=False)
-    high, high_rgb = _render(spec, traj, _with_render(cfg, samples=64), folder, "spp64", annotations=False)
-    return {
-        "denoised_16spp_seconds_per_frame": low["beauty_s"] / spec.num_frames,
-        "denoised_64spp_seconds_per_frame": high["beauty_s"] / spec.num_frames,
-        "denoised_16spp_cpu_seconds_per_frame": low["beauty_cpu_s"] / spec.num_frames,
-        "denoised_64spp_cpu_seconds_per_frame": high["beauty_cpu_s"] / spec.num_frames,
-        "denoised_64_to_16_cpu_cost_ratio": high["beauty_cpu_s"] / low["beauty_cpu_s"],
-        "denoised_16_vs_64_psnr_db": psnr(low_rgb, high_rgb),
-    }
+def _render(spec, traj, cfg: Config, lever: Lever, path: Path) -> float:
+    """Steady-state CPU seconds per frame of one render of the scene into a scratch sample file."""
+    from eventkubric.render import render_sample
+
+    with _tweaked(lever.tweak), h5py.File(path, "w") as h5file:
+        return render_sample(spec, traj, cfg, h5file, annotations=lever.annotations)["steady_cpu_s_per_frame"]
+
+
+def _scores(path: Path, reference: dict, cfg: Config, seed: int) -> dict:
+    from eventkubric.upsample.fidelity import event_fidelity
+    from eventkubric.upsample.stream import read_timestamps
+
+    with h5py.File(path) as h5file:
+        frames = h5file["frames"]
+        rgb = frames["rgb"][:]
+        out = {"psnr_db": psnr(rgb, reference["rgb"])}
+        if frames["forward_flow"][0].any():  # a beauty-only render has no flow to upsample with
+            scores = event_fidelity(_clip_events(frames, cfg, seed), reference["events"],
+                                    read_timestamps(frames), *rgb.shape[1:3])
+            out["count_ratio"] = scores["count_ratio"]
+            out["pixel_correlation"] = min(scores["pixel_correlation_pos"], scores["pixel_correlation_neg"])
+    return out
+
+
+def run_levers(size: int = 256, frames: int = 2, seed: int = 4, levers: tuple[Lever, ...] = LEVERS,
+               preset: str = "eventkubric") -> dict:
+    """Speed-up and fidelity of each lever against the baseline, as a JSON-able dict."""
+    from eventkubric.scene import sample_scene, simulate
+
+    shape = [f"render.width={size}", f"render.height={size}", f"render.num_frames={frames}"]
+    baseline_cfg = load_config(preset, overrides=[*shape, *BASELINE])
+    spec = sample_scene(baseline_cfg, seed, 0)
+    traj = simulate(spec, baseline_cfg)
+    result = {"preset": preset, "baseline_overrides": list(BASELINE), "size": size, "frames": frames,
+              "seed": seed, "objects": len(spec.objects), "reference_samples": REFERENCE_SAMPLES,
+              "targets": TARGETS}
+    with tempfile.TemporaryDirectory(prefix="eventkubric_bench_render_") as tmp:
+        folder = Path(tmp)
+        ref_cfg = load_config(preset, overrides=[*shape, *BASELINE, f"render.samples={REFERENCE_SAMPLES}"])
+        result["reference_cpu_s_per_frame"] = _render(spec, traj, ref_cfg, Lever("reference"), folder / "ref.h5")
+        with h5py.File(folder / "ref.h5") as h5file:
+            reference = {"rgb": h5file["frames/rgb"][:],
+                         "events": _clip_events(h5file["frames"], baseline_cfg, seed)}
+        baseline_cpu = [_render(spec, traj, baseline_cfg, Lever("baseline"), folder / "baseline.h5")]
+        result["baseline"] = _scores(folder / "baseline.h5", reference, baseline_cfg, seed)
+        variants = {}
+        for lever in levers:
+            lever_cfg = load_config(preset, overrides=[*shape, *(BASELINE if lever.on_baseline else ()),
+                                                       *lever.overrides])
+            cpu = _render(spec, traj, lever_cfg, lever, folder / f"{lever.name}.h5")
+            variants[lever.name] = {"overrides": list(lever.overrides), "cpu_s_per_frame": cpu,
+                                    **_scores(folder / f"{lever.name}.h5", reference, lever_cfg, seed)}
+        baseline_cpu.append(_render(spec, traj, baseline_cfg, Lever("baseline"), folder / "baseline.h5"))
+    result["baseline"].update(cpu_s_per_frame=min(baseline_cpu), meets_targets=meets_targets(result["baseline"]))
+    for scores in variants.values():
+        scores["speedup"] = min(baseline_cpu) / scores["cpu_s_per_frame"]
+        scores["meets_targets"] = meets_targets(scores)
+    result["levers"] = variants
+    return json.loads(json.dumps(result), parse_float=lambda text: round(float(text), 4))
 
 
 def run_benchmark(quick: bool = False) -> dict:
-    with tempfile.TemporaryDirectory(prefix="eventkubric_bench_render_") as tmp:
-        folder = Path(tmp)
-        warm = _with_render(load_config("smoke"), num_frames=2)
-        _render(*_scene(warm), warm, folder, "warmup")  # one-off process start-up costs out of the figures
-        result = {"quick": quick, "annotation_overhead_target": 1.3}
-        for preset, repeats in PRESETS.items():
-            result.update(_annotation_overhead(preset, repeats, quick, folder))
-        result.update(_denoise_samples(quick, folder))
-    return result
+    if quick:
+        return run_levers(size=64, levers=tuple(lever for lever in LEVERS if lever.name in QUICK_LEVERS))
+    return run_levers()
