@@ -57,6 +57,11 @@ def _flat_patterns(scene) -> None:
                 node.mute = True
 
 
+def _dome_not_a_light(scene) -> None:
+    """Keep the emissive HDRI dome out of light sampling (it is hidden from shadow and diffuse rays)."""
+    scene.objects["dome"].active_material.cycles.emission_sampling = "NONE"
+
+
 def _bounces(total: int, diffuse: int, glossy: int) -> tuple[str, ...]:
     return (f"render.max_bounces={total}", f"render.diffuse_bounces={diffuse}", f"render.glossy_bounces={glossy}",
             f"render.transmission_bounces={total}", f"render.transparent_bounces={total}")
@@ -80,6 +85,7 @@ LEVERS = (
     Lever("spatial_splits", tweak=_spatial_splits),
     Lever("static_bvh", tweak=_static_bvh),
     Lever("flat_patterns", tweak=_flat_patterns),
+    Lever("dome_not_a_light", tweak=_dome_not_a_light),
     Lever("threads_1", ("render.threads=1",)),
     Lever("beauty_only", annotations=False),
 )
