@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from eventkubric.devices import DEVICES
 from eventkubric.errors import ConfigError
 
 PRESET_DIR = Path(__file__).resolve().parent.parent / "pipelines"
@@ -22,7 +23,6 @@ PRESET_DIR = Path(__file__).resolve().parent.parent / "pipelines"
 Range = tuple[float, float]
 IntRange = tuple[int, int]
 Vec3 = tuple[float, float, float]
-DEVICES = ("auto", "cpu", "gpu")
 DENOISE_PREFILTERS = ("accurate", "fast", "none")
 DENOISE_QUALITIES = ("high", "balanced", "fast")
 
@@ -74,7 +74,7 @@ class RenderConfig:
     fps: float = 48.0
     samples: int = 64
     denoise: bool = True
-    device: str = "auto"  # auto | cpu | gpu
+    device: str = "auto"  # auto | cpu | cuda (eventkubric.devices)
     threads: int = 0  # 0: all cores given to this worker
     # Cycles' cost levers of the beauty render (docs/render.md has what each buys and costs)
     adaptive_threshold: float = 0.0  # noise level at which a pixel stops sampling; 0: adaptive sampling off
