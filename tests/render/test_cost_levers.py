@@ -69,3 +69,19 @@ def test_targets_need_image_and_events_within_bounds():
     assert not meets_targets({"psnr_db": 45.0, "count_ratio": 1.0, "pixel_correlation": 0.98})
     frames = np.full((2, 4, 4, 3), 100, np.uint8)
     assert psnr(frames, frames) == float("inf") and psnr(frames, frames + 1) == pytest.approx(48.13, abs=0.01)
+
+
+def test_the_bench_scores_a_rendered_clip_against_itself_as_perfect(rendered, render_cfg):
+    """The bench's event path (upsampling and ESIM through the fidelity bench's helpers) runs on a real
+    render, and a clip scored against itself meets every target."""
+    import h5py
+
+    from eventkubric.render.bench import _clip_events, _scores
+
+    path, _, _ = rendered
+    with h5py.File(path) as h5file:
+        reference = {"rgb": h5file["frames/rgb"][:], "events": _clip_events(h5file["frames"], render_cfg, 0)}
+    assert len(reference["events"]) > 0
+    scores = _scores(path, reference, render_cfg, 0)
+    assert scores["count_ratio"] == 1.0 and scores["pixel_correlation"] == pytest.approx(1.0)
+    assert meets_targets(scores)
