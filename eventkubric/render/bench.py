@@ -63,10 +63,10 @@ def _tweaked(tweak: Callable | None):
 
 
 def _clip_events(frames: h5py.Group, cfg: Config, seed: int) -> np.ndarray:
-    from eventkubric.upsample.fidelity_bench import _events
+    from eventkubric.upsample.fidelity_bench import stream_events
     from eventkubric.upsample.stream import upsample_frames
 
-    return _events(upsample_frames(frames, cfg), cfg, seed)[0]
+    return stream_events(upsample_frames(frames, cfg), cfg, seed)[0]
 
 
 def _render(spec, traj, cfg: Config, lever: Lever, path: Path) -> float:

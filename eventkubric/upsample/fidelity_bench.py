@@ -75,7 +75,7 @@ def keyframes_from_dense(dense: h5py.Group, keys: h5py.Group) -> dict[str, np.nd
     return frames
 
 
-def _events(stream, cfg: Config, seed: int) -> tuple[np.ndarray, float, int]:
+def stream_events(stream, cfg: Config, seed: int) -> tuple[np.ndarray, float, int]:
     """Events of a (t_us, radiance) stream with the sample's thresholds; seconds spent in the stream."""
     rng = stage_rng(seed, 0, "events")
     simulator = simulator_from_config(cfg.events, *sample_thresholds(rng, cfg.events), rng)
@@ -126,7 +126,7 @@ def score_variant(frames: Mapping[str, np.ndarray], dense: h5py.Group, truth: np
                   seed: int) -> dict:
     keys = read_timestamps(frames)
     images = _image_scores(_interpolated(frames, dense, cfg), dense, len(keys) - 1)  # loads the network
-    events, seconds, count = _events(upsample_frames(frames, cfg), cfg, seed)
+    events, seconds, count = stream_events(upsample_frames(frames, cfg), cfg, seed)
     height, width = frames["radiance"].shape[1:3]
     interpolated = count - len(keys)
     result = event_fidelity(events, truth, keys, height, width)
@@ -141,7 +141,7 @@ def score_noise_floor(reseeded: h5py.Group, dense: h5py.Group, truth: np.ndarray
                       key_times: np.ndarray) -> dict:
     """The same scores for the dense render with another sampling seed: render noise alone, no
     interpolation. No interpolator can reproduce the truth's own noise, so this is about what is reachable."""
-    events, _, _ = _events(_radiance_stream(reseeded), cfg, seed)
+    events, _, _ = stream_events(_radiance_stream(reseeded), cfg, seed)
     height, width = dense["radiance"].shape[1:3]
     result = event_fidelity(events, truth, key_times, height, width)
     images = ([np.asarray(reseeded["radiance"][row], np.float32) for row in _dense_rows(k)]
@@ -183,7 +183,7 @@ def run_scene(cfg: Config, seed: int, keyframes: int, variants: dict[str, dict],
             h5py.File(paths["keys"]) as keys:
         dense_frames = dense["frames"]
         frames = keyframes_from_dense(dense_frames, keys["frames"])
-        truth, _, _ = _events(_radiance_stream(dense_frames), cfg, seed)
+        truth, _, _ = stream_events(_radiance_stream(dense_frames), cfg, seed)
         scene = {"render_seconds_per_keyframe": render_s,
                  "noise_floor": score_noise_floor(reseeded["frames"], dense_frames, truth, cfg, seed,
                                                   frames["timestamps"]),
