@@ -9,12 +9,12 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import tomllib
-import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from eventkubric.config_loader import (check_choice, check_non_negative, check_positive, check_range, fail,
+                                       merge_into, nested_override, read_toml)
 from eventkubric.devices import DEVICES
 from eventkubric.errors import ConfigError
 
@@ -25,37 +25,6 @@ IntRange = tuple[int, int]
 Vec3 = tuple[float, float, float]
 DENOISE_PREFILTERS = ("accurate", "fast", "none")
 DENOISE_QUALITIES = ("high", "balanced", "fast")
-
-
-def fail(key: str, message: str) -> typing.NoReturn:
-    """Raise the one-line error every config check uses: the dotted key, then what to fix."""
-    raise ConfigError(f"config key '{key}': {message}")
-
-
-def check_range(key: str, value: tuple, low: float | None = None, high: float | None = None) -> None:
-    if value[0] > value[1]:
-        fail(key, f"min {value[0]} > max {value[1]}; write [min, max] with min <= max")
-    if low is not None and value[0] < low:
-        fail(key, f"values must be >= {low}, got {value[0]}")
-    if high is not None and value[1] > high:
-        fail(key, f"values must be <= {high}, got {value[1]}")
-
-
-def check_positive(key: str, value: float) -> None:
-    if not value > 0:
-        fail(key, f"must be > 0, got {value}")
-
-
-def check_non_negative(key: str, obj: Any, *names: str) -> None:
-    """Each named field of `obj` must be >= 0 (0 typically disables the feature)."""
-    for name in names:
-        if getattr(obj, name) < 0:
-            fail(f"{key}.{name}", f"must be >= 0, got {getattr(obj, name)}")
-
-
-def check_choice(key: str, value: str, choices: tuple[str, ...]) -> None:
-    if value not in choices:
-        fail(key, f"must be one of {', '.join(repr(c) for c in choices)}; got '{value}'")
 
 
 def _check_box(key: str, low: Vec3, high: Vec3) -> None:
@@ -341,77 +310,6 @@ class Config:
         return json.dumps(self.to_dict(), sort_keys=True)
 
 
-def _type_name(tp: Any) -> str:
-    origin = typing.get_origin(tp)
-    if origin in (tuple, list):
-        args = typing.get_args(tp)
-        inner = _type_name(args[0]) if args else "value"
-        n = f"{len(args)} " if origin is tuple else ""
-        return f"a list of {n}{inner}s"
-    return {int: "integer", float: "number", bool: "boolean", str: "string"}.get(tp, str(tp))
-
-
-def _coerce(key: str, value: Any, tp: Any) -> Any:
-    """Convert a TOML value to the field's declared type, or fail naming the key."""
-    origin = typing.get_origin(tp)
-    if origin is tuple:
-        args = typing.get_args(tp)
-        if not isinstance(value, (list, tuple)) or len(value) != len(args):
-            fail(key, f"expected {_type_name(tp)}, got {value!r}")
-        return tuple(_coerce(key, v, a) for v, a in zip(value, args))
-    if origin is list:
-        (inner,) = typing.get_args(tp)
-        if not isinstance(value, (list, tuple)):
-            fail(key, f"expected {_type_name(tp)}, got {value!r}")
-        return [_coerce(key, v, inner) for v in value]
-    if tp is bool:
-        if not isinstance(value, bool):
-            fail(key, f"expected true or false, got {value!r}")
-        return value
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            fail(key, f"expected an integer, got {value!r}")
-        return value
-    if tp is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            fail(key, f"expected a number, got {value!r}")
-        return float(value)
-    if tp is str:
-        if not isinstance(value, str):
-            fail(key, f"expected a string, got {value!r}")
-        return value
-    raise TypeError(f"unsupported config field type {tp} at {key}")
-
-
-def merge_into(obj: Any, data: dict[str, Any], prefix: str = "") -> None:
-    """Apply a (nested) mapping onto a dataclass instance in place, type-checking every key."""
-    hints = typing.get_type_hints(type(obj))
-    names = {f.name for f in dataclasses.fields(obj)}
-    for name, value in data.items():
-        key = f"{prefix}{name}"
-        if name not in names:
-            fail(key, f"unknown key; valid keys here are {sorted(names)}")
-        tp = hints[name]
-        current = getattr(obj, name)
-        if dataclasses.is_dataclass(current):
-            if not isinstance(value, dict):
-                fail(key, f"expected a table [{key}], got {value!r}")
-            merge_into(current, value, prefix=f"{key}.")
-        else:
-            setattr(obj, name, _coerce(key, value, tp))
-
-
-def read_toml(path: Path, what: str = "config file") -> dict[str, Any]:
-    """Parse a TOML file, turning a missing or malformed file into one-line ConfigErrors."""
-    try:
-        with open(path, "rb") as handle:
-            return tomllib.load(handle)
-    except FileNotFoundError:
-        raise ConfigError(f"{what} '{path}' does not exist; pass an existing TOML file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{what} '{path}' is not valid TOML: {exc}") from None
-
-
 def preset_names() -> list[str]:
     """Pipeline presets; `train_*.toml` files beside them configure the tracker instead."""
     return sorted(p.stem for p in PRESET_DIR.glob("*.toml") if not p.stem.startswith("train_"))
@@ -422,30 +320,6 @@ def preset_path(name: str) -> Path:
     if name not in preset_names() or not path.is_file():
         raise ConfigError(f"unknown preset '{name}'; choose one of {preset_names()}")
     return path
-
-
-def parse_override(text: str) -> tuple[list[str], Any]:
-    """Split `a.b=value`; the value is read as TOML (numbers, booleans, lists) or else as a plain string."""
-    if "=" not in text:
-        raise ConfigError(f"override '{text}' is not of the form key=value (e.g. render.width=64)")
-    key, raw = text.split("=", 1)
-    key = key.strip()
-    if not key or any(not part for part in key.split(".")):
-        raise ConfigError(f"override '{text}' has an empty key; write e.g. render.width=64")
-    try:
-        value = tomllib.loads(f"v = {raw}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = raw
-    return key.split("."), value
-
-
-def nested_override(text: str) -> dict[str, Any]:
-    """`a.b=value` as the nested mapping {"a": {"b": value}} that `merge_into` applies."""
-    parts, value = parse_override(text)
-    out: dict[str, Any] = {parts[-1]: value}
-    for part in reversed(parts[:-1]):
-        out = {part: out}
-    return out
 
 
 def load_config(preset: str | None = None, config_file: str | Path | None = None,

@@ -1,6 +1,6 @@
 """Typed tracker configuration (model, losses, training, evaluation) read from `pipelines/train_*.toml`.
 
-Loading reuses `eventkubric.config.merge_into`, so an unknown key or a wrong type fails with one line
+Loading reuses `eventkubric.config_loader.merge_into`, so an unknown key or a wrong type fails with one line
 naming the dotted key, exactly as for the pipeline presets.
 """
 
@@ -11,8 +11,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from eventkubric.config import (PRESET_DIR, check_choice, check_non_negative, check_positive, fail,
-                                merge_into, nested_override, read_toml)
+from eventkubric.config import PRESET_DIR
+from eventkubric.config_loader import (check_choice, check_non_negative, check_positive, fail, merge_into,
+                                       nested_override, read_toml)
 from eventkubric.devices import DEVICES
 from eventkubric.errors import ConfigError
 
