@@ -30,6 +30,7 @@ from eventkubric.dataset.manifest import failure_path
 from eventkubric.dataset.sample import (STAGE_LOG, WORK_DIR, pack, publish, sample_name, sample_path,
                                         write_json_atomic)
 from eventkubric.errors import EventKubricError, RenderError, SampleError, SimulationError
+from eventkubric.native_output import native_output_to
 from eventkubric.seeding import stage_rng
 
 # Errors that belong to one seed (a scene that cannot be placed, a crashed render): worth another seed.
@@ -119,21 +120,10 @@ class StageClock:
             crash.mark_stage(stage)
 
 
-@contextmanager
-def stage_output_to(path: Path) -> Iterator[None]:
-    """Send what stages print at the file-descriptor level (Blender writes lines per frame from C) to a
+def stage_output_to(path: Path):
+    """What stages print at the file-descriptor level (Blender writes lines per frame from C) goes to a
     log file, so the progress bar and the user's terminal stay readable."""
-    sys.stdout.flush(), sys.stderr.flush()
-    saved = os.dup(1), os.dup(2)
-    target = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
-    try:
-        os.dup2(target, 1), os.dup2(target, 2)
-        yield
-    finally:
-        sys.stdout.flush(), sys.stderr.flush()
-        os.dup2(saved[0], 1), os.dup2(saved[1], 2)
-        for fd in (target, *saved):
-            os.close(fd)
+    return native_output_to(path)
 
 
 def _set_threads(threads: int) -> None:

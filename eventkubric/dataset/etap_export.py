@@ -12,7 +12,6 @@ frame k (k/fps s) lands there too, and the scale is recorded in metadata.json.
 from __future__ import annotations
 
 import argparse
-import json
 import shutil
 from pathlib import Path
 

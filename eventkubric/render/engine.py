@@ -8,10 +8,6 @@ surfaces across an edge. Persistent data keeps the synced scene between the two 
 
 from __future__ import annotations
 
-import contextlib
-import ctypes
-import os
-import sys
 from pathlib import Path
 
 import bpy
@@ -19,32 +15,18 @@ import bpy
 from eventkubric.config import RenderConfig
 from eventkubric.devices import enable_cycles_gpu
 from eventkubric.errors import RenderError
+from eventkubric.native_output import native_output_to
 
 DATA_PASSES = ("use_pass_z", "use_pass_normal", "use_pass_vector", "use_pass_object_index")
 BOUNCE_LIMITS = {"max_bounces": "max_bounces", "diffuse_bounces": "diffuse_bounces",
                  "glossy_bounces": "glossy_bounces", "transmission_bounces": "transmission_bounces",
                  "transparent_bounces": "transparent_max_bounces"}  # RenderConfig field -> Cycles property
-_LIBC = ctypes.CDLL(None)
 
 
-@contextlib.contextmanager
 def blender_output_silenced():
-    """Send what Blender prints on file descriptor 1 ('Saved: ...', device probing) to /dev/null.
-
-    Cycles logs two lines per render, hundreds per sample, which would bury progress output; failures
-    still surface as exceptions.
-    """
-    sys.stdout.flush()
-    _LIBC.fflush(None)
-    saved = os.dup(1)
-    try:
-        with open(os.devnull, "w") as sink:
-            os.dup2(sink.fileno(), 1)
-            yield
-    finally:
-        _LIBC.fflush(None)  # Blender writes through C stdio, buffered when stdout is not a terminal
-        os.dup2(saved, 1)
-        os.close(saved)
+    """Blender's lines on fd 1 ('Saved: ...', device probing: two per render, hundreds per sample) go to
+    /dev/null so they don't bury progress output; failures still surface as exceptions."""
+    return native_output_to(None, fds=(1,))
 
 
 def select_device(scene: bpy.types.Scene, device: str) -> str:

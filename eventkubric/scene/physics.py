@@ -14,9 +14,9 @@ import os
 
 import numpy as np
 
-from eventkubric.scene.quiet import silenced_native_output
+from eventkubric.native_output import native_output_to
 
-with silenced_native_output():
+with native_output_to(None):  # PyBullet's banner and 'argv[0]=' lines
     import pybullet
     from pybullet_utils.bullet_client import BulletClient
 
@@ -46,7 +46,7 @@ class _World:
     """One PyBullet client with the floor; bodies are added in spec order."""
 
     def __init__(self, cfg: Config, time_step: float):
-        with silenced_native_output():
+        with native_output_to(None):  # PyBullet's banner and 'argv[0]=' lines
             self.client = BulletClient(connection_mode=pybullet.DIRECT)
         self.physics = cfg.physics
         c = self.client

@@ -9,11 +9,7 @@ render (minutes per frame on CPU) is left to the render stage's own benchmark.
 
 from __future__ import annotations
 
-import contextlib
-import ctypes
 import importlib.util
-import os
-import sys
 import tempfile
 import time
 import tracemalloc
@@ -23,6 +19,7 @@ import h5py
 import numpy as np
 
 from eventkubric.config import TracksConfig, load_config
+from eventkubric.native_output import native_output_to
 from eventkubric.seeding import stage_rng
 from eventkubric.tracks.analytic import rolling_scene
 from eventkubric.tracks.checks import depth_errors, flow_errors
@@ -60,28 +57,13 @@ def _analytic(name: str, size: tuple[int, int, int], folder: Path) -> dict:
     return _time_tracks(path, f"analytic_{name}")
 
 
-@contextlib.contextmanager
-def _stdout_to_stderr():
-    """Blender logs every saved file on the process's stdout; keep stdout for the JSON result."""
-    sys.stdout.flush()
-    saved = os.dup(1)
-    os.dup2(2, 1)
-    try:
-        yield
-    finally:
-        sys.stdout.flush()
-        ctypes.CDLL(None).fflush(None)  # C-level buffers (Blender's log) go to stderr too
-        os.dup2(saved, 1)
-        os.close(saved)
-
-
 def _render(folder: Path, preset: str, width: int, height: int, frames: int) -> tuple[Path, float]:
     from eventkubric.render import render_sample
     from eventkubric.tracks.handmade_scenes import rolling_behind_wall
 
     spec, traj = rolling_behind_wall(folder, width, height, frames, camera_shift=1.0)
     path = folder / f"render_{preset}_{width}.h5"
-    with h5py.File(path, "w") as h5, _stdout_to_stderr():
+    with h5py.File(path, "w") as h5, native_output_to(2, fds=(1,)):  # Blender's log on stderr, stdout for the JSON
         timings = render_sample(spec, traj, load_config(preset), h5)
     return path, float(timings["total_s"])
 

@@ -33,7 +33,6 @@ from torch import Tensor
 
 from eventkubric.config import UpsampleConfig
 from eventkubric.devices import torch_device
-from eventkubric.errors import ConfigError
 from eventkubric.upsample.radiometry import LogToneMap
 from eventkubric.upsample.rife import RIFE, backward_warp
 from eventkubric.upsample.splat import forward_splat, nearer

@@ -5,11 +5,10 @@ from __future__ import annotations
 import dataclasses
 
 import h5py
-import numpy as np
 import pytest
 
 from eventkubric.devices import CYCLES_GPU_BACKENDS
-from eventkubric.errors import AssetError, ConfigError, InputError, RenderError
+from eventkubric.errors import AssetError, ConfigError, InputError
 from eventkubric.render import render_sample
 from eventkubric.scene.spec import EnvironmentSpec
 from tests.render.handmade import handmade_scene, material
