@@ -32,7 +32,7 @@ from eventkubric.seeding import stage_rng
 from eventkubric.upsample.evaluate import log_luminance_mae, psnr_srgb
 from eventkubric.upsample.fidelity import event_fidelity
 from eventkubric.upsample.registry import make_interpolator
-from eventkubric.upsample.stream import _pair, read_frame, read_timestamps, upsample_frames
+from eventkubric.upsample.stream import frame_pair, read_frame, read_timestamps, upsample_frames
 
 DENSE_FACTOR = 8
 # (name, seed, overrides): the camera motions of the paper, and a scene crowded with thrown objects
@@ -113,7 +113,7 @@ def _interpolated(frames: Mapping[str, np.ndarray], dense: h5py.Group, cfg: Conf
     interpolator = make_interpolator(cfg.upsample.interpolator, cfg.upsample)
     keys, dense_times = read_timestamps(frames), read_timestamps(dense)
     for k in range(len(keys) - 1):
-        pair = _pair(*(read_frame(frames, i, interpolator.needs_depth) for i in (k, k + 1)))
+        pair = frame_pair(*(read_frame(frames, i, interpolator.needs_depth) for i in (k, k + 1)))
         fractions = (dense_times[_dense_rows(k)] - keys[k]) / (keys[k + 1] - keys[k])
         yield interpolator(pair, fractions.tolist())
 

@@ -50,7 +50,7 @@ def read_frame(frames: Mapping[str, Any], k: int, with_depth: bool) -> dict[str,
     return frame
 
 
-def _pair(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> FramePair:
+def frame_pair(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> FramePair:
     return FramePair(a["radiance"], b["radiance"], a["forward_flow"], b["backward_flow"],
                      a.get("depth"), b.get("depth"))
 
@@ -78,6 +78,6 @@ def upsample_frames(frames: Mapping[str, Any], cfg: Config) -> Iterator[tuple[in
         motion = max_motion(current["forward_flow"], following["backward_flow"])
         n = subframe_count(motion, ucfg, t1 - t0, label=f"{k}->{k + 1}")
         yield t0, current["radiance"]
-        yield from interpolate_interval(interpolator, _pair(current, following), t0, t1, n, ucfg.batch_size)
+        yield from interpolate_interval(interpolator, frame_pair(current, following), t0, t1, n, ucfg.batch_size)
         current = following
     yield int(timestamps[-1]), current["radiance"]
