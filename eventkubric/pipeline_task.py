@@ -120,12 +120,6 @@ class StageClock:
             crash.mark_stage(stage)
 
 
-def stage_output_to(path: Path):
-    """What stages print at the file-descriptor level (Blender writes lines per frame from C) goes to a
-    log file, so the progress bar and the user's terminal stay readable."""
-    return native_output_to(path)
-
-
 def _set_threads(threads: int) -> None:
     if "torch" in sys.modules:
         sys.modules["torch"].set_num_threads(threads)
@@ -211,7 +205,7 @@ def generate_sample(job: SampleJob) -> SampleOutcome:
             work.mkdir(parents=True)
             outcome.attempts += 1
             try:
-                with stage_output_to(root / STAGE_LOG):
+                with native_output_to(root / STAGE_LOG):  # what stages print from C (Blender's lines)
                     packed, outcome.timings = build_sample(cfg, job.config, job.index, seed, attempt,
                                                            job.split, work)
             except RETRYABLE as exc:

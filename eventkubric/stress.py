@@ -22,12 +22,13 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import signal
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+from eventkubric.crash import describe_exit
 
 VARIANTS: dict[str, dict[str, str]] = {
     "baseline": {},
@@ -80,12 +81,6 @@ def loop(variant: str, rounds: int, preset: str) -> None:
                               "openmp": openmp_runtimes()}), flush=True)
 
 
-def _ending(returncode: int) -> str:
-    if returncode < 0:
-        return signal.Signals(-returncode).name
-    return f"exit {returncode}"
-
-
 def run_variant(variant: str, rounds: int, preset: str, timeout_s: float) -> dict:
     """One fresh process for `variant`; what it finished and how it ended."""
     env = dict(os.environ, **HEAP_CHECKS, **VARIANTS[variant])
@@ -95,7 +90,7 @@ def run_variant(variant: str, rounds: int, preset: str, timeout_s: float) -> dic
     start = time.perf_counter()
     try:
         result = subprocess.run(command, env=env, capture_output=True, text=True, timeout=timeout_s)
-        ending, stdout, stderr = _ending(result.returncode), result.stdout, result.stderr
+        ending, stdout, stderr = describe_exit(result.returncode), result.stdout, result.stderr
     except subprocess.TimeoutExpired as exc:
         ending = "timeout"
         stdout, stderr = (exc.stdout or b"").decode(), (exc.stderr or b"").decode()
@@ -108,7 +103,7 @@ def run_variant(variant: str, rounds: int, preset: str, timeout_s: float) -> dic
 
 def stress(variants: list[str], rounds: int, preset: str = "smoke", timeout_s: float = 600) -> dict:
     runs = {name: run_variant(name, rounds, preset, timeout_s) for name in variants}
-    crashed = sorted(name for name, run in runs.items() if run["ended"] != "exit 0")
+    crashed = sorted(name for name, run in runs.items() if run["ended"] != describe_exit(0))
     return {"heap_checks": HEAP_CHECKS, "preset": preset, "variants": runs, "crashed": crashed}
 
 

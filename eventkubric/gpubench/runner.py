@@ -17,7 +17,7 @@ import torch
 
 from eventkubric.devices import gpu_name, torch_device
 from eventkubric.errors import InputError
-from eventkubric.pipeline_task import describe_error as describe
+from eventkubric.pipeline_task import describe_error
 
 
 class Skip(Exception):
@@ -69,7 +69,7 @@ def run_one(check: Check, target: Target | None) -> dict[str, Any]:
     except Skip as exc:
         return {"status": "skipped", "reason": str(exc)}
     except Exception as exc:  # a broken path is this check's failure, not the run's end
-        return {"status": "fail", "reason": describe(exc), "seconds": round(time.perf_counter() - started, 2)}
+        return {"status": "fail", "reason": describe_error(exc), "seconds": round(time.perf_counter() - started, 2)}
     status = {"status": "fail" if problems else "pass", "reason": "; ".join(problems) or None}
     return {**status, **figures, "seconds": round(time.perf_counter() - started, 2)}
 

@@ -15,7 +15,8 @@ from typing import Any
 
 from eventkubric.data.bench import make_root, throughput
 from eventkubric.data.dataset import EventKubricDataset
-from eventkubric.gpubench.runner import Target, describe
+from eventkubric.gpubench.runner import Target
+from eventkubric.pipeline_task import describe_error
 from eventkubric.tracker.bench import measure
 
 GOAL_STEPS_PER_S = 2.0
@@ -43,5 +44,5 @@ def tracker_check(target: Target) -> tuple[dict[str, Any], list[str]]:
         items_per_s = loader_items_per_s(size, num_events, workers, items=3 * workers)
         figures.update(loader_items_per_s=round(items_per_s, 2), loader_keeps_up=bool(items_per_s >= needed))
     except Exception as exc:
-        problems.append(f"loader: {describe(exc)}")
+        problems.append(f"loader: {describe_error(exc)}")
     return figures, problems
