@@ -20,7 +20,6 @@ import os
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import h5py
@@ -28,8 +27,8 @@ import numpy as np
 import torch
 
 from eventkubric.config import Config, config_from_dict, load_config
-from eventkubric.events.sensor import linear_to_log
-from eventkubric.events.stage import simulator_from_config
+from eventkubric.config_loader import merge_into
+from eventkubric.events.stage import events_in_memory, simulator_from_config
 from eventkubric.upsample.bench import render_frames
 from eventkubric.upsample.stream import upsample_frames
 
@@ -39,14 +38,8 @@ THRESHOLDS = (0.2, 0.2)  # fixed contrast thresholds: only the upsampler's numer
 def events_of(frames: h5py.Group, cfg: Config) -> tuple[np.ndarray, float]:
     """(all events of the upsampled stream, seconds spent upsampling)."""
     simulator = simulator_from_config(cfg.events, *THRESHOLDS, rng=np.random.default_rng(0))
-    stream, chunks, seconds = upsample_frames(frames, cfg), [], 0.0
-    while True:
-        start = time.perf_counter()
-        item = next(stream, None)
-        seconds += time.perf_counter() - start
-        if item is None:
-            return np.concatenate(chunks), seconds
-        chunks.append(simulator.feed(item[0], linear_to_log(item[1], cfg.events.log_eps)))
+    events, seconds, _ = events_in_memory(upsample_frames(frames, cfg), cfg.events, simulator)
+    return events, seconds
 
 
 def identical_fraction(a: np.ndarray, b: np.ndarray) -> float:
@@ -61,8 +54,8 @@ def identical_fraction(a: np.ndarray, b: np.ndarray) -> float:
 
 def _with(cfg: Config, **upsample) -> Config:
     out = copy.deepcopy(cfg)
-    for key, value in upsample.items():
-        setattr(out.upsample, key, value)
+    merge_into(out.upsample, upsample, "upsample.")  # type-checked like --set
+    out.check()
     return out
 
 

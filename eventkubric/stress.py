@@ -64,12 +64,14 @@ def loop(variant: str, rounds: int, preset: str) -> None:
         torch.set_num_threads(2)
         torch.ones(64, 64) @ torch.ones(64, 64)  # start torch's OpenMP pool before Blender exists
     from eventkubric.config import load_config
+    from eventkubric.config_loader import merge_into
     from eventkubric.pipeline_task import build_sample
 
     cfg = load_config(preset)
     for key, value in OVERRIDES.get(variant, {}).items():
         section, name = key.split(".")
-        setattr(getattr(cfg, section), name, value)
+        merge_into(getattr(cfg, section), {name: value}, f"{section}.")  # type-checked like --set
+    cfg.check()
     with tempfile.TemporaryDirectory(prefix="eventkubric-stress-") as tmp:
         for k in range(rounds):
             cfg.render.threads = 1 + k % 2 if variant == "threads_change" else 2

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterable
 
 import h5py
@@ -10,6 +11,7 @@ import numpy as np
 from eventkubric.config import EventsConfig
 from eventkubric.errors import InputError
 from eventkubric.events.esim import EventSimulator
+from eventkubric.events.eventarray import empty_events
 from eventkubric.events.eventfile import EventWriter
 from eventkubric.events.sensor import linear_to_log
 
@@ -22,6 +24,22 @@ def simulator_from_config(events_cfg: EventsConfig, c_pos: float, c_neg: float,
                           leak_rate_hz=events_cfg.leak_rate_hz,
                           shot_noise_rate_hz=events_cfg.shot_noise_rate_hz,
                           lowpass_cutoff_hz=events_cfg.lowpass_cutoff_hz, rng=rng, device=events_cfg.device)
+
+
+def events_in_memory(frames_iter: Iterable[tuple[int, np.ndarray]], events_cfg: EventsConfig,
+                     simulator: EventSimulator) -> tuple[np.ndarray, float, int]:
+    """All events of a (t_us, linear radiance) stream, held in memory (benches compare whole streams):
+    (events, seconds spent producing the stream's frames, number of frames)."""
+    chunks, seconds, frames = [empty_events()], 0.0, 0
+    iterator = iter(frames_iter)
+    while True:
+        start = time.perf_counter()
+        item = next(iterator, None)
+        seconds += time.perf_counter() - start
+        if item is None:
+            return np.concatenate(chunks), seconds, frames
+        chunks.append(simulator.feed(item[0], linear_to_log(item[1], events_cfg.log_eps)))
+        frames += 1
 
 
 def write_events(frames_iter: Iterable[tuple[int, np.ndarray]], h5file: h5py.File, events_cfg: EventsConfig,

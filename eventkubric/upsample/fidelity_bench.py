@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import copy
 import tempfile
-import time
 from pathlib import Path
 from typing import Mapping
 
@@ -25,9 +24,9 @@ import hdf5plugin  # noqa: F401  (the sample file's Blosc filter)
 import numpy as np
 
 from eventkubric.config import Config, UpsampleConfig, load_config
-from eventkubric.events import linear_to_log, sample_thresholds
-from eventkubric.events.eventarray import empty_events
-from eventkubric.events.stage import simulator_from_config
+from eventkubric.config_loader import merge_into
+from eventkubric.events import sample_thresholds
+from eventkubric.events.stage import events_in_memory, simulator_from_config
 from eventkubric.seeding import stage_rng
 from eventkubric.upsample.evaluate import log_luminance_mae, psnr_srgb
 from eventkubric.upsample.fidelity import event_fidelity
@@ -79,16 +78,7 @@ def stream_events(stream, cfg: Config, seed: int) -> tuple[np.ndarray, float, in
     """Events of a (t_us, radiance) stream with the sample's thresholds; seconds spent in the stream."""
     rng = stage_rng(seed, 0, "events")
     simulator = simulator_from_config(cfg.events, *sample_thresholds(rng, cfg.events), rng)
-    chunks, seconds, frames = [empty_events()], 0.0, 0
-    iterator = iter(stream)
-    while True:
-        start = time.perf_counter()
-        item = next(iterator, None)
-        seconds += time.perf_counter() - start
-        if item is None:
-            return np.concatenate(chunks), seconds, frames
-        chunks.append(simulator.feed(item[0], linear_to_log(item[1], cfg.events.log_eps)))
-        frames += 1
+    return events_in_memory(stream, cfg.events, simulator)
 
 
 def _dense_rows(k: int) -> np.ndarray:
@@ -190,8 +180,8 @@ def run_scene(cfg: Config, seed: int, keyframes: int, variants: dict[str, dict],
                  "variants": {}}
         for variant, keys_to_set in variants.items():
             run_cfg = copy.deepcopy(cfg)
-            for key, value in keys_to_set.items():
-                setattr(run_cfg.upsample, key, value)
+            merge_into(run_cfg.upsample, keys_to_set, "upsample.")  # type-checked like --set
+            run_cfg.check()
             scores = score_variant(frames, dense_frames, truth, run_cfg, seed)
             scores["upsample_share_of_render"] = scores["upsample_seconds_per_interval"] / render_s
             scene["variants"][variant] = scores
