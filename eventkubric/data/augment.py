@@ -25,15 +25,19 @@ def normalize_stack(stack: np.ndarray, mode: str) -> np.ndarray:
 
 def normalize_jointly(stack: np.ndarray) -> np.ndarray:
     """ETAP's normalisation of [S, C, H, W] in place: per channel, mean and variance over the non-zero
-    entries of all steps and pixels, std = sqrt(var + 1e-8); zeros stay zero."""
+    entries of all steps and pixels, std = sqrt(var + 1e-8); zeros stay zero.
+
+    The variance is E[v^2] - mean^2 from two float64 sums: for the integer counts of the mixed-density and
+    histogram stacks both sums are exact, so `compact.normalize_counts` reproduces every value bit for bit
+    from int64 sums on the device."""
     for c in range(stack.shape[1]):
         plane = stack[:, c]
         nonzero = plane != 0
         values = plane[nonzero].astype(np.float64)
         if len(values) == 0:
             continue
-        mean = values.mean()
-        std = np.sqrt(np.mean((values - mean) ** 2) + JOINT_EPSILON)
+        mean = values.sum() / len(values)
+        std = np.sqrt(np.dot(values, values) / len(values) - mean * mean + JOINT_EPSILON)
         plane[nonzero] = ((values - mean) / std).astype(np.float32)
     return stack
 

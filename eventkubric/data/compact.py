@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from eventkubric.data.augment import NORMALIZE_MODES
+from eventkubric.data.augment import JOINT_EPSILON, NORMALIZE_MODES
 from eventkubric.errors import ConfigError, SampleError
 
 COMPACT_DTYPE = np.int16
@@ -26,9 +26,6 @@ STACK_KEYS = ("representations", "twin_representations")
 
 def check_compact(representation: str, noise_std: float, normalize: str) -> None:
     """ConfigError unless compact items can carry this representation exactly."""
-    if normalize == "joint":
-        raise ConfigError("compact items are normalised per channel and step on the device; the joint "
-                          "normalisation (protocol 'etap') is not supported with them: use compact=False")
     if representation not in COMPACT_REPRESENTATIONS:
         raise ConfigError(f"compact items hold integer counts; representation '{representation}' is not one; "
                           f"use one of {COMPACT_REPRESENTATIONS} or compact=False")
@@ -46,23 +43,46 @@ def check_counts_fit(index: np.ndarray, num_pixels: int, source: object) -> None
 
 
 def normalize_counts(counts: torch.Tensor, mode: str = "nonzero") -> torch.Tensor:
-    """float32 [..., H, W] standardised per channel as `augment.normalize_channels` does, on counts' device."""
+    """float32 [..., S, C, H, W] standardised as `augment.normalize_stack` does, on counts' device: per
+    [H, W] plane, or with 'joint' per channel over all S steps (protocol 'etap')."""
     if mode not in NORMALIZE_MODES:
         raise ConfigError(f"normalize '{mode}' is unknown; choose from {NORMALIZE_MODES}")
-    values = counts.to(torch.float32)
     if mode == "none":
-        return values
-    rows = counts.flatten(-2).to(torch.int32)  # squares of int16 fit; torch sums integers in int64
-    nonzero = rows != 0
-    count = nonzero.sum(-1) if mode == "nonzero" else torch.full_like(rows[..., 0], rows.shape[-1])
+        return counts.to(torch.float32)
+    return _normalize_jointly(counts) if mode == "joint" else _normalize_planes(counts, mode)
+
+
+def _moments(rows: torch.Tensor, count: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """float64 mean and E[v^2] - mean^2 of integer `rows` [..., L] over `count` entries: the sums are
+    exact (int64), so these are the values the float64 sums of `augment` give."""
+    rows = rows.to(torch.int64)
     safe = count.clamp(min=1).to(torch.float64)
     mean = rows.sum(-1).to(torch.float64) / safe
-    variance = (rows * rows).sum(-1).to(torch.float64) / safe - mean * mean
+    return mean, (rows * rows).sum(-1).to(torch.float64) / safe - mean * mean
+
+
+def _normalize_planes(counts: torch.Tensor, mode: str) -> torch.Tensor:
+    values = counts.to(torch.float32)
+    rows = counts.flatten(-2)
+    nonzero = rows != 0
+    count = nonzero.sum(-1) if mode == "nonzero" else torch.full_like(rows[..., 0], rows.shape[-1])
+    mean, variance = _moments(rows, count)
     flat = (count == 0) | (variance <= 0)  # as normalize_channels: only the mean removed, or nothing
     scale = torch.where(flat, 1.0, 1.0 / torch.where(flat, 1.0, variance).sqrt()).to(torch.float32)
     mean = torch.where(count == 0, 0.0, mean).to(torch.float32)
     out = (values - mean[..., None, None]) * scale[..., None, None]
     return out * nonzero.view_as(values) if mode == "nonzero" else out
+
+
+def _normalize_jointly(counts: torch.Tensor) -> torch.Tensor:
+    """As `augment.normalize_jointly`: non-zero entries standardised in float64, then rounded once."""
+    by_channel = counts.transpose(-4, -3)  # [..., C, S, H, W]
+    rows = by_channel.flatten(-3)
+    nonzero = rows != 0
+    mean, variance = _moments(rows, nonzero.sum(-1))
+    std = (variance + JOINT_EPSILON).sqrt()
+    out = ((rows.to(torch.float64) - mean[..., None]) / std[..., None]).to(torch.float32) * nonzero
+    return out.view_as(by_channel).transpose(-4, -3)
 
 
 def expand_batch(batch: dict[str, Any], normalize: str) -> dict[str, Any]:

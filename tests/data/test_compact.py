@@ -18,14 +18,14 @@ def busy_root(make_root):
 
 
 def both(root, **options):
-    options = dict(num_steps=4, num_events=8000, traj_per_sample=16, **options)
+    options = {"num_steps": 4, "num_events": 8000, "traj_per_sample": 16, **options}
     return (EventKubricDataset(root, "train", **options),
             EventKubricDataset(root, "train", compact=True, **options))
 
 
 @pytest.mark.parametrize("representation, normalize", [
     ("mixed_density", "nonzero"), ("mixed_density", "all"), ("mixed_density", "none"),
-    ("histogram", "nonzero")])
+    ("histogram", "nonzero"), ("mixed_density", "joint"), ("histogram", "joint")])
 def test_compact_items_expand_to_the_float_items(busy_root, representation, normalize):
     plain, compact = both(busy_root, representation=representation, normalize=normalize, with_twin=True,
                           crop_size=(32, 40), flip_prob=0.5)
@@ -51,6 +51,17 @@ def test_compact_batches_from_a_worker_expand_to_the_float_batches(busy_root):
     assert torch.equal(expand_batch(batch, "nonzero")["representations"], expected["representations"])
 
 
+def test_compact_items_under_the_etap_protocol_expand_to_its_float_items(busy_root):
+    """ETAP's joint normalisation (all steps of a channel at once) is applied on the device too."""
+    plain, compact = both(busy_root, protocol="etap", num_steps=2, start_frame=2)
+    expected, item = plain[0], compact[0]
+    assert plain.normalize == "joint" and item["representations"].dtype == torch.int16
+    expanded = expand_batch(item, compact.normalize)
+    assert torch.equal(expanded["representations"], expected["representations"])
+    batched = expand_batch({"representations": item["representations"][None]}, "joint")["representations"]
+    assert torch.equal(batched[0], expected["representations"])  # a batch axis in front changes nothing
+
+
 def test_float_batches_pass_through_unchanged():
     batch = {"representations": torch.randn(1, 2, 3, 4, 4), "tracks": torch.zeros(1, 2, 1, 2)}
     assert expand_batch(batch, "nonzero")["representations"] is batch["representations"]
@@ -70,8 +81,6 @@ def test_what_compact_items_cannot_carry_is_refused(busy_root):
         EventKubricDataset(busy_root, "train", representation="voxel_grid", compact=True)
     with pytest.raises(ConfigError, match="noise_std"):
         EventKubricDataset(busy_root, "train", noise_std=0.1, compact=True)
-    with pytest.raises(ConfigError, match="joint"):
-        EventKubricDataset(busy_root, "train", protocol="etap", num_steps=2, compact=True)
     with pytest.raises(SampleError, match="more than 32767 events"):
         check_counts_fit(np.r_[np.zeros(40_000, np.int32), np.arange(9, dtype=np.int32)], 9, "s.h5")
     check_counts_fit(np.arange(40_000, dtype=np.int32) % 3, 3, "s.h5")  # 13,334 a pixel: fits
