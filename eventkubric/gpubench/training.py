@@ -1,5 +1,6 @@
 """The `tracker` check: the paper-size model training with bf16 mixed precision, inference, peak memory,
-and whether the loader (compact items, all workers) keeps up with the training steps.
+and whether the loader (compact items, all workers) keeps up with the training steps; for this project's
+tracker and (`etap_variant`) the published ETAP model.
 
 Figures, not thresholds, except that the loss must stay finite: the goal (>= 2 steps/s at batch 8 on
 one H100) is reported as `meets_goal_2_steps_per_s`.
@@ -34,12 +35,17 @@ def tracker_check(target: Target) -> tuple[dict[str, Any], list[str]]:
     case, batch, repeats = ("micro", 2, 1) if target.dry else ("paper", 8, 5)
     # bf16 autocast on a CPU costs ~100x float32 here (measured: 43 s vs <1 s a tiny step): CUDA only
     figures = measure(case, repeats, target.device, batch_size=batch, bf16=not target.dry)
+    published = measure(case, repeats, target.device, batch_size=batch, bf16=not target.dry, variant="etap")
     workers = 1 if target.dry else min(8, os.cpu_count() or 1)
     size, num_events = (64, 2000) if target.dry else (512, 400_000)
     needed = figures["train_steps_per_s"] * batch
     figures.update(case=case, loader_workers=workers, loader_items_per_s_needed=round(needed, 2),
                    meets_goal_2_steps_per_s=bool(figures["train_steps_per_s"] >= GOAL_STEPS_PER_S))
-    problems = [] if math.isfinite(figures["final_loss"]) else [f"training loss is {figures['final_loss']}"]
+    figures["etap_variant"] = {key: published[key] for key in ("parameters", "train_steps_per_s",
+                                                                "inference_frames_per_s", "peak_memory_gib")}
+    figures["etap_variant"]["meets_goal_2_steps_per_s"] = bool(published["train_steps_per_s"] >= GOAL_STEPS_PER_S)
+    problems = [f"{name} training loss is {loss}" for name, loss in
+                (("etap_style", figures["final_loss"]), ("etap", published["final_loss"])) if not math.isfinite(loss)]
     try:  # the loader has its own failure modes (e.g. a small /dev/shm): keep the model's figures
         items_per_s = loader_items_per_s(size, num_events, workers, items=3 * workers)
         figures.update(loader_items_per_s=round(items_per_s, 2), loader_keeps_up=bool(items_per_s >= needed))

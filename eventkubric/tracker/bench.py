@@ -3,7 +3,9 @@
 Inputs are random tensors of the loader's shapes (speed does not depend on their content): the tiny model
 at the smoke size (64x64, 64 tracks, 24 steps per item), the paper model at 512x512 with 256 tracks on
 one 8-step window (a 24-step item costs about 5 windows; on a CPU one such step takes minutes, so it is
-timed once, without warm-up). `quick` measures the tiny model only.
+timed once, without warm-up). `quick` measures the tiny model only. Each case runs the model variant its
+config names unless `variant` says otherwise: the paper size is measured for this project's tracker
+("etap_style") and for the published ETAP model ("etap"), which the paper trained.
 """
 
 from __future__ import annotations
@@ -14,9 +16,10 @@ import torch
 
 from eventkubric.devices import torch_device
 from eventkubric.tracker.config import TrackerConfig, load_tracker_config
-from eventkubric.tracker.model import ETAPTracker, count_parameters
+from eventkubric.tracker.model import count_parameters
 from eventkubric.tracker.objective import TrainingObjective
 from eventkubric.tracker.train import build_optimiser
+from eventkubric.tracker.variants import build_tracker
 
 # name: (config, resolution, tracks, steps per item, warm-up runs)
 # micro: the smallest that runs every layer, for CPU dry runs
@@ -41,12 +44,17 @@ def _sync(device: torch.device) -> None:
         torch.cuda.synchronize(device)
 
 
-def measure(name: str, repeats: int, device: torch.device, batch_size: int = 1, bf16: bool = False) -> dict:
-    """Training steps/s and inference frames/s of case `name`; `bf16`: mixed precision (autocast)."""
+def measure(name: str, repeats: int, device: torch.device, batch_size: int = 1, bf16: bool = False,
+            variant: str | None = None) -> dict:
+    """Training steps/s and inference frames/s of case `name`; `bf16`: mixed precision (autocast);
+    `variant`: the model variant instead of the config's ("etap" moves windows by half their length)."""
     config_name, size, tracks, steps, warmup = CASES[name]
     cfg = load_tracker_config(config_name)
+    if variant is not None:
+        half = [f"model.stride={cfg.model.window // 2}"] if variant == "etap" else []
+        cfg = load_tracker_config(config_name, [f"model.variant={variant}", *half])
     torch.manual_seed(0)
-    objective = TrainingObjective(ETAPTracker(cfg.model), cfg.loss).to(device)
+    objective = TrainingObjective(build_tracker(cfg.model), cfg.loss).to(device)
     optimiser, schedule = build_optimiser(objective, cfg)
     batch = _batch(cfg, size, tracks, steps, device, batch_size)
     if device.type == "cuda":
@@ -84,7 +92,7 @@ def measure(name: str, repeats: int, device: torch.device, batch_size: int = 1, 
         _sync(device)
         infer_s = (time.perf_counter() - start) / repeats
     peak_gib = torch.cuda.max_memory_allocated(device) / 2**30 if device.type == "cuda" else None
-    return {"parameters": count_parameters(objective.tracker), "resolution": size, "tracks": tracks,
+    return {"variant": cfg.model.variant, "parameters": count_parameters(objective.tracker), "resolution": size, "tracks": tracks,
             "steps_per_item": steps, "train_steps_per_s": 1.0 / train_s, "train_seconds_per_step": train_s,
             "inference_frames_per_s": batch_size * steps / infer_s,
             "inference_seconds_per_item": infer_s / batch_size, "batch_size": batch_size, "bf16": bf16,
@@ -107,4 +115,5 @@ def run_benchmark(quick: bool) -> dict:
             torch.set_num_threads(threads)
     if not quick:
         result["paper"] = measure("paper", 1 if device.type == "cpu" else 5, device)
+        result["paper_etap"] = measure("paper", 1 if device.type == "cpu" else 5, device, variant="etap")
     return result

@@ -66,3 +66,4 @@ def test_stages_and_checks_run_with_blender_and_physics_blocked(keyframes, tmp_p
     assert set(sample["stage_seconds"]) == {"upsample", "events", "tracks", "pack"}
     assert "extrapolated" in sample and sample["extrapolated_seconds"] > 0
     assert checks["tracker"]["loader_items_per_s"] > 0 and checks["tracker"]["train_steps_per_s"] > 0
+    assert checks["tracker"]["etap_variant"]["train_steps_per_s"] > 0  # the published model is timed too
