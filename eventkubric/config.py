@@ -15,6 +15,7 @@ from typing import Any
 
 from eventkubric.config_loader import (check_choice, check_non_negative, check_positive, check_range, fail,
                                        merge_into, nested_override, read_toml)
+from eventkubric.contract.schema import ANNOTATIONS
 from eventkubric.devices import DEVICES
 from eventkubric.errors import ConfigError
 
@@ -245,10 +246,6 @@ class TracksConfig:
             fail(f"{key}.depth_tolerance", f"must be in (0, 1], got {self.depth_tolerance}")
         if self.segment_radius < 0:
             fail(f"{key}.segment_radius", "must be >= 0")
-
-
-ANNOTATIONS = ("radiance", "depth", "segmentation", "normals", "object_coordinates",
-               "forward_flow", "backward_flow")
 
 
 @dataclass

@@ -20,7 +20,7 @@ from pathlib import Path
 import h5py
 
 from eventkubric.config import load_config
-from eventkubric.dataset import h5io  # noqa: F401  (Blosc filter)
+from eventkubric.contract import h5io  # noqa: F401  (Blosc filter)
 
 STAGES = ("scene", "simulate", "render", "upsample", "events", "tracks", "pack")
 POST_RENDER = ("upsample", "events", "tracks", "pack")

@@ -23,9 +23,9 @@ import h5py
 import numpy as np
 
 from eventkubric import __version__, crash
-from eventkubric.config import ANNOTATIONS, Config, config_from_dict
+from eventkubric.config import Config, config_from_dict
+from eventkubric.contract.schema import ANNOTATIONS, FORMAT_VERSION, annotation_key
 from eventkubric.dataset.digest import content_digests
-from eventkubric.dataset.h5io import FORMAT_VERSION
 from eventkubric.dataset.manifest import failure_path
 from eventkubric.dataset.sample import (STAGE_LOG, WORK_DIR, pack, publish, sample_name, sample_path,
                                         write_json_atomic)
@@ -170,7 +170,7 @@ def finish_sample(h5: h5py.File, cfg: Config, attrs: dict[str, Any], packed: Pat
     write_tracks(h5, compute_tracks(h5, cfg.tracks, stage_rng(seed, index, "tracks")),
                  cfg.output.compression_level)
     clock.enter("pack")
-    drop = [f"frames/{name}" for name in ANNOTATIONS if name not in cfg.output.annotations]
+    drop = [annotation_key(name) for name in ANNOTATIONS if name not in cfg.output.annotations]
     pack(h5, packed, drop, {"format_version": FORMAT_VERSION, "eventkubric_version": __version__, **attrs,
                             "num_events": int(num_events), "contrast_threshold_pos": float(c_pos),
                             "contrast_threshold_neg": float(c_neg)})

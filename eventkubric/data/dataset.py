@@ -15,13 +15,15 @@ from typing import Any
 import numpy as np
 import torch
 
+from eventkubric.contract.event_window import EventWindow
+from eventkubric.contract.sample_file import open_sample
 from eventkubric.data import compact as compact_items
 from eventkubric.data import geometry, sampling
 from eventkubric.data.augment import NORMALIZE_MODES, ViewChange, add_noise, normalize_stack
 from eventkubric.data.buffers import BufferPool
 from eventkubric.data.protocols import get_protocol
 from eventkubric.data.representations import histogram_from_weights, nested_splat, voxel_from_weights
-from eventkubric.data.sample_file import EventSlices, SampleMeta, open_sample, read_meta, read_tracks
+from eventkubric.data.sample_file import EventSlices, SampleMeta, read_meta, read_tracks
 from eventkubric.data.splits import read_split
 from eventkubric.errors import ConfigError, SampleError
 from eventkubric.seeding import stage_rng
@@ -174,13 +176,14 @@ class EventKubricDataset(torch.utils.data.Dataset):
             if frames[-1] >= meta.num_frames:
                 raise SampleError(f"{path}: has {meta.num_frames} frames, but the {self.protocol.name} protocol "
                                   f"tracks up to frame {frames[-1]}; lower num_steps, start_frame or frame_stride")
-            ends = self.protocol.window_bounds(h5, meta, frames, "left")
+            window = EventWindow(h5)
+            ends = self.protocol.window_bounds(window, meta, frames, "left")
             windows = list(zip(np.maximum(ends - self.num_events, 0), ends))
             twin_windows = []
             if self.with_twin:
-                starts = self.protocol.window_bounds(h5, meta, frames, "right")
+                starts = self.protocol.window_bounds(window, meta, frames, "right")
                 twin_windows = list(zip(starts, np.minimum(starts + self.num_events, meta.num_events)))
-            events = EventSlices(h5, windows + twin_windows, fields)
+            events = EventSlices(window, windows + twin_windows, fields)
             tracks, visibility = read_tracks(h5, frames)
         self._to_pixel_weights(events, meta)
         if self.compact and path not in self._fits_int16:  # the windows of a file never change

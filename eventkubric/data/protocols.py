@@ -16,12 +16,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import h5py
 import numpy as np
 
+from eventkubric.contract.event_window import EventWindow
 from eventkubric.data import sampling
 from eventkubric.data.representations import nested_counts
-from eventkubric.data.sample_file import SampleMeta, event_indices
+from eventkubric.data.sample_file import SampleMeta
 from eventkubric.dataset.etap_export import (ETAP_DURATION_S, ETAP_FRAMES, RASTER_OFFSET, exported_event_ns,
                                              time_scale)
 from eventkubric.errors import ConfigError
@@ -44,16 +44,16 @@ def etap_frame_times_ns(frames: np.ndarray) -> np.ndarray:
     return 1e9 * (np.asarray(frames, np.float64) * (ETAP_DURATION_S / (ETAP_FRAMES - 1)))
 
 
-def etap_event_indices(h5: h5py.File, fps: float, frames: np.ndarray, side: str) -> np.ndarray:
+def etap_event_indices(events: EventWindow, fps: float, frames: np.ndarray, side: str) -> np.ndarray:
     """First event index whose exported ns time is >= (side 'left') or > ('right') ETAP's time of each
     frame: exact to the export's rounding, reading only the timestamps within 2 us of each boundary."""
     scale = time_scale(fps, True)
     out = []
     for threshold in etap_frame_times_ns(frames):
         approx_us = threshold / 1000.0 / scale
-        low = int(event_indices(h5, [int(np.floor(approx_us)) - 2], "left")[0])
-        high = int(event_indices(h5, [int(np.ceil(approx_us)) + 2], "right")[0])
-        mapped = exported_event_ns(h5["events/t"][low:high], scale)
+        low = events.index(int(np.floor(approx_us)) - 2, "left")
+        high = events.index(int(np.ceil(approx_us)) + 2, "right")
+        mapped = exported_event_ns(events.t[low:high], scale)
         out.append(low + int(np.searchsorted(mapped, threshold, side=side)))
     return np.array(out, dtype=np.int64)
 
@@ -79,9 +79,9 @@ class Protocol:
         first = sampling.tracking_frames(num_frames, num_steps)
         return int(first[0]), num_frames // num_steps
 
-    def window_bounds(self, h5: h5py.File, meta: SampleMeta, frames: np.ndarray, side: str) -> np.ndarray:
+    def window_bounds(self, events: EventWindow, meta: SampleMeta, frames: np.ndarray, side: str) -> np.ndarray:
         """First event index at (side 'left') or after ('right') the time of each frame."""
-        return event_indices(h5, meta.timestamps[frames], side)
+        return events.indices(meta.timestamps[frames], side)
 
     def channel_counts(self, num_events: int, num_bins: int) -> np.ndarray:
         return nested_counts(num_events, num_bins)
@@ -96,8 +96,8 @@ class EtapProtocol(Protocol):
     def _default_frames(self, num_frames: int, num_steps: int) -> tuple[int, int]:
         return ETAP_START_FRAME, ETAP_FRAME_STRIDE
 
-    def window_bounds(self, h5: h5py.File, meta: SampleMeta, frames: np.ndarray, side: str) -> np.ndarray:
-        return etap_event_indices(h5, meta.fps, frames, side)
+    def window_bounds(self, events: EventWindow, meta: SampleMeta, frames: np.ndarray, side: str) -> np.ndarray:
+        return etap_event_indices(events, meta.fps, frames, side)
 
     def channel_counts(self, num_events: int, num_bins: int) -> np.ndarray:
         return etap_counts(num_events, num_bins)

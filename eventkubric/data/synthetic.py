@@ -15,10 +15,12 @@ import numpy as np
 
 import eventkubric
 from eventkubric.atomic import atomic_path
-from eventkubric.conventions import EVENT_DTYPE, frame_timestamps
-from eventkubric.dataset import h5io
+from eventkubric.contract import h5io
+from eventkubric.contract.conventions import EVENT_DTYPE, frame_timestamps
+from eventkubric.contract.schema import (CAMERA_K, CAMERA_POSES, FORMAT_VERSION, FRAME_TIMESTAMPS, OBJECT_ASSET_ID,
+                                         OBJECT_IS_DYNAMIC, OBJECT_POSES, OBJECT_SCALE, TRACK_POINTS, TRACK_QUERIES,
+                                         TRACK_SEGMENT, TRACK_VISIBLE, TRACKS)
 from eventkubric.events import EventWriter
-
 
 
 def first_visible_queries(points: np.ndarray, visible: np.ndarray) -> np.ndarray:
@@ -37,7 +39,7 @@ def write_sample_file(path: Path, events: np.ndarray, points: np.ndarray, visibl
     timestamps = frame_timestamps(num_frames, fps)
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as h5:
         h5.attrs.update({
-            "format_version": h5io.FORMAT_VERSION, "eventkubric_version": eventkubric.__version__,
+            "format_version": FORMAT_VERSION, "eventkubric_version": eventkubric.__version__,
             "index": index, "seed": seed, "split": split, "config": json.dumps({"synthetic": True}),
             "fps": float(fps), "num_frames": num_frames, "width": width, "height": height,
             "camera_motion": "linear", "contrast_threshold_pos": 0.25, "contrast_threshold_neg": 0.25,
@@ -46,20 +48,21 @@ def write_sample_file(path: Path, events: np.ndarray, points: np.ndarray, visibl
                              compression_level=compression_level)
         writer.append(np.ascontiguousarray(events, dtype=EVENT_DTYPE))
         writer.close(t_end_us=int(max(timestamps[-1], events["t"][-1] if len(events) else 0)))
-        h5.create_dataset("frames/timestamps", data=timestamps)
-        tracks = h5.create_group("tracks")
-        tracks.create_dataset("points", data=points.astype(np.float32), **h5io.compression(compression_level))
-        tracks.create_dataset("visible", data=visible.astype(bool))
-        tracks.create_dataset("queries", data=first_visible_queries(points, visible))
-        tracks.create_dataset("segment", data=np.zeros(num_tracks, np.uint16))
+        h5.create_dataset(FRAME_TIMESTAMPS.key, data=timestamps)
+        tracks = h5.create_group(TRACKS)
+        tracks.create_dataset(TRACK_POINTS.name, data=points.astype(TRACK_POINTS.dtype),
+                              **h5io.compression(compression_level))
+        tracks.create_dataset(TRACK_VISIBLE.name, data=visible.astype(TRACK_VISIBLE.dtype))
+        tracks.create_dataset(TRACK_QUERIES.name, data=first_visible_queries(points, visible))
+        tracks.create_dataset(TRACK_SEGMENT.name, data=np.zeros(num_tracks, TRACK_SEGMENT.dtype))
         focal = width * 35.0 / 32.0
-        h5.create_dataset("camera/K", data=np.array([[focal, 0, (width - 1) / 2], [0, focal, (height - 1) / 2],
-                                                     [0, 0, 1]], dtype=np.float64))
-        h5.create_dataset("camera/poses", data=np.tile(np.eye(4), (num_frames, 1, 1)))
-        h5.create_dataset("objects/asset_id", shape=(0,), dtype=h5py.string_dtype())
-        h5.create_dataset("objects/poses", shape=(0, num_frames, 4, 4), dtype=np.float64)
-        h5.create_dataset("objects/is_dynamic", shape=(0,), dtype=bool)
-        h5.create_dataset("objects/scale", shape=(0,), dtype=np.float32)
+        h5.create_dataset(CAMERA_K.key, data=np.array([[focal, 0, (width - 1) / 2], [0, focal, (height - 1) / 2],
+                                                       [0, 0, 1]], dtype=CAMERA_K.dtype))
+        h5.create_dataset(CAMERA_POSES.key, data=np.tile(np.eye(4), (num_frames, 1, 1)))
+        h5.create_dataset(OBJECT_ASSET_ID.key, shape=(0,), dtype=OBJECT_ASSET_ID.h5_dtype)
+        h5.create_dataset(OBJECT_POSES.key, shape=(0, num_frames, 4, 4), dtype=OBJECT_POSES.dtype)
+        h5.create_dataset(OBJECT_IS_DYNAMIC.key, shape=(0,), dtype=OBJECT_IS_DYNAMIC.dtype)
+        h5.create_dataset(OBJECT_SCALE.key, shape=(0,), dtype=OBJECT_SCALE.dtype)
     return path
 
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from eventkubric import __version__
 from eventkubric.config import Config
-from eventkubric.dataset.h5io import FORMAT_VERSION
+from eventkubric.contract.schema import FORMAT_VERSION
 from eventkubric.dataset.sample import (FAILED_DIR, MANIFEST, SPLITS_DIR, SUFFIX, list_samples, open_sample,
                                         sample_name, write_json_atomic, write_text_atomic)
 from eventkubric.errors import DatasetError, SampleError

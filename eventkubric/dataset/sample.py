@@ -14,7 +14,7 @@ from typing import Any, Iterable
 import h5py
 
 from eventkubric.atomic import atomic_path
-from eventkubric.dataset import h5io  # also registers the Blosc filter for readers
+from eventkubric.contract import h5io  # also registers the Blosc filter for readers
 from eventkubric.errors import SampleError
 
 SAMPLES_DIR = "samples"

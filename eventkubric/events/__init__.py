@@ -2,9 +2,9 @@
 
 from eventkubric.events.esim import EventSimulator, simulate_events
 from eventkubric.events.eventarray import EVENT_DTYPE
-from eventkubric.events.eventfile import EventReader, EventWriter, read_events
+from eventkubric.events.eventfile import EventWriter
 from eventkubric.events.sensor import linear_to_log, sample_thresholds
 from eventkubric.events.stage import write_events
 
-__all__ = ["EVENT_DTYPE", "EventReader", "EventSimulator", "EventWriter", "linear_to_log", "read_events",
-           "sample_thresholds", "simulate_events", "write_events"]
+__all__ = ["EVENT_DTYPE", "EventSimulator", "EventWriter", "linear_to_log", "sample_thresholds",
+           "simulate_events", "write_events"]

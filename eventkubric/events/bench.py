@@ -18,9 +18,10 @@ import numpy as np
 import torch
 
 from eventkubric.config import EventsConfig
+from eventkubric.contract.event_window import EventWindow
 from eventkubric.events.esim import CROSSING_TOLERANCE, EventSimulator
 from eventkubric.events.eventarray import make_events
-from eventkubric.events.eventfile import EventReader, EventWriter
+from eventkubric.events.eventfile import EventWriter
 from eventkubric.events.stage import write_events
 
 SIZE = 512
@@ -140,8 +141,9 @@ def _file_figures(events: np.ndarray, frames: np.ndarray, times: np.ndarray, fol
     rng = np.random.default_rng(0)
     starts = rng.integers(0, int(times[-1]), 200)
     start = time.perf_counter()
-    with EventReader(path) as reader:
-        read = sum(len(reader.window(int(t), int(t) + 1000)) for t in starts)
+    with h5py.File(path, "r") as handle:
+        window = EventWindow(handle)
+        read = sum(len(window.events(int(t), int(t) + 1000)) for t in starts)
     read_s = time.perf_counter() - start
     stage_path = os.path.join(folder, "stage.h5")
     radiance = np.repeat(np.exp(frames[:, :, :, None]), 3, axis=3)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from eventkubric.conventions import EVENT_DTYPE
+from eventkubric.contract.conventions import EVENT_DTYPE
 
 
 def make_events(x: np.ndarray, y: np.ndarray, t: np.ndarray, p: np.ndarray) -> np.ndarray:

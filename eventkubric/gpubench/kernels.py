@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from eventkubric.conventions import srgb_encode
+from eventkubric.contract.conventions import srgb_encode
 from eventkubric.events import simulate_events
 from eventkubric.gpubench.runner import Target
 from eventkubric.seeding import stage_rng

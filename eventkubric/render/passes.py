@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import OpenEXR
 
-from eventkubric.conventions import srgb_encode
+from eventkubric.contract.conventions import srgb_encode
 from eventkubric.errors import RenderError
 from eventkubric.render.materials import OBJECT_COORDS_AOV
 

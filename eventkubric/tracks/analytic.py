@@ -12,7 +12,9 @@ from dataclasses import dataclass, field
 import h5py
 import numpy as np
 
-from eventkubric.dataset.h5io import frame_dataset
+from eventkubric.contract.h5io import frame_dataset
+from eventkubric.contract.schema import (CAMERA_K, CAMERA_POSES, DEPTH, FORWARD_FLOW, FRAMES, NORMALS, OBJECT_POSES,
+                                         SEGMENTATION)
 from eventkubric.scene.camera import look_at
 from eventkubric.tracks.geometry import pixel_rays, project, world_to_camera
 
@@ -169,25 +171,25 @@ class AnalyticScene:
     def to_sample(self) -> dict[str, np.ndarray]:
         """The contract keys the track stage reads, plus exact `frames/forward_flow`, as numpy arrays."""
         parts = list(zip(*self.frames()))
-        return {"frames/depth": np.stack(parts[1]), "frames/segmentation": np.stack(parts[2]),
-                "frames/normals": np.stack(parts[3]), "frames/forward_flow": np.stack(parts[4]),
-                "camera/K": self.K, "camera/poses": self.camera_poses, "objects/poses": self.object_poses()}
+        return {DEPTH.key: np.stack(parts[1]), SEGMENTATION.key: np.stack(parts[2]),
+                NORMALS.key: np.stack(parts[3]), FORWARD_FLOW.key: np.stack(parts[4]),
+                CAMERA_K.key: self.K, CAMERA_POSES.key: self.camera_poses, OBJECT_POSES.key: self.object_poses()}
 
     def write(self, h5file: h5py.File, flow: bool = False) -> None:
         """Write the same passes frame by frame into a sample file, as the render stage does."""
         t_count, shape = self.num_frames, (self.height, self.width)
-        group = h5file.require_group("frames")
-        depth = frame_dataset(group, "depth", t_count, shape, "f4")
-        seg = frame_dataset(group, "segmentation", t_count, shape, "u2")
-        normals = frame_dataset(group, "normals", t_count, (*shape, 3), "f2")
-        fwd = frame_dataset(group, "forward_flow", t_count, (*shape, 2), "f4") if flow else None
+        group = h5file.require_group(FRAMES)
+        depth, seg, normals = (frame_dataset(group, f.name, t_count, f.frame_shape(*shape), f.dtype)
+                               for f in (DEPTH, SEGMENTATION, NORMALS))
+        fwd = frame_dataset(group, FORWARD_FLOW.name, t_count, FORWARD_FLOW.frame_shape(*shape),
+                            FORWARD_FLOW.dtype) if flow else None
         for t, d, s, n, f in self.frames(flow):
             depth[t], seg[t], normals[t] = d, s, n
             if fwd is not None:
                 fwd[t] = f
-        h5file["camera/K"] = self.K
-        h5file["camera/poses"] = self.camera_poses
-        h5file["objects/poses"] = self.object_poses()
+        h5file[CAMERA_K.key] = self.K
+        h5file[CAMERA_POSES.key] = self.camera_poses
+        h5file[OBJECT_POSES.key] = self.object_poses()
 
 
 def rolling_scene(width: int, height: int, num_frames: int, camera_move: float = 0.0) -> AnalyticScene:

@@ -19,6 +19,7 @@ import h5py
 import numpy as np
 
 from eventkubric.config import TracksConfig, load_config
+from eventkubric.contract.schema import DEPTH, FORWARD_FLOW, SEGMENTATION
 from eventkubric.native_output import native_output_to
 from eventkubric.seeding import stage_rng
 from eventkubric.tracks.analytic import rolling_scene
@@ -39,9 +40,9 @@ def _time_tracks(path: Path, prefix: str) -> dict:
         seconds = time.perf_counter() - start
         peak = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
-        flow = flow_errors(tracks, h5["frames/forward_flow"], h5["frames/segmentation"])
-        depth = depth_errors(tracks, h5["frames/depth"], h5["frames/segmentation"])
-        size = "x".join(str(n) for n in h5["frames/depth"].shape[::-1])
+        flow = flow_errors(tracks, h5[FORWARD_FLOW.key], h5[SEGMENTATION.key])
+        depth = depth_errors(tracks, h5[DEPTH.key], h5[SEGMENTATION.key])
+        size = "x".join(str(n) for n in h5[DEPTH.key].shape[::-1])
     return {f"{prefix}_size": size, f"{prefix}_num_tracks": tracks.num_tracks,
             f"{prefix}_seconds": round(seconds, 3), f"{prefix}_peak_mib": round(peak / 2**20, 1),
             f"{prefix}_visible_fraction": round(float(tracks.visible.mean()), 3),

@@ -11,11 +11,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from eventkubric.contract.schema import CAMERA_K, CAMERA_POSES, DEPTH, NORMALS, OBJECT_POSES, SEGMENTATION
 from eventkubric.errors import InputError
-
-FRAME_KEYS = ("frames/depth", "frames/segmentation", "frames/normals")
-CAMERA_KEYS = ("camera/K", "camera/poses")
-OBJECT_POSES = "objects/poses"
 
 
 def _get(sample: Mapping[str, Any], key: str) -> Any:
@@ -67,27 +64,29 @@ class TrackInputs:
 
 def read_inputs(sample: Mapping[str, Any]) -> TrackInputs:
     """Check shapes and finiteness of everything the track stage uses; raise InputError naming the key."""
-    depth, segmentation, normals = (_get(sample, key) for key in FRAME_KEYS)
-    _require_shape("frames/depth", tuple(depth.shape), (None, None, None))
+    depth, segmentation, normals = (_get(sample, f.key) for f in (DEPTH, SEGMENTATION, NORMALS))
+    _require_shape(DEPTH.key, tuple(depth.shape), (None, None, None))
     num_frames, height, width = depth.shape
-    _require_shape("frames/segmentation", tuple(segmentation.shape), (num_frames, height, width))
-    _require_shape("frames/normals", tuple(normals.shape), (num_frames, height, width, 3))
+    _require_shape(SEGMENTATION.key, tuple(segmentation.shape), (num_frames, height, width))
+    _require_shape(NORMALS.key, tuple(normals.shape), (num_frames, height, width, 3))
     if not np.issubdtype(segmentation.dtype, np.integer):
-        raise InputError(f"'frames/segmentation' has dtype {segmentation.dtype}; it must hold integer ids (u2)")
-    intrinsics = np.asarray(_get(sample, "camera/K"), dtype=np.float64)
-    _require_shape("camera/K", intrinsics.shape, (3, 3))
-    camera_poses = np.asarray(_get(sample, "camera/poses"), dtype=np.float64)
-    _require_shape("camera/poses", camera_poses.shape, (num_frames, 4, 4))
-    object_poses = np.asarray(_get(sample, OBJECT_POSES), dtype=np.float64)
+        raise InputError(f"'{SEGMENTATION.key}' has dtype {segmentation.dtype}; it must hold integer ids (u2)")
+    intrinsics = np.asarray(_get(sample, CAMERA_K.key), dtype=np.float64)
+    _require_shape(CAMERA_K.key, intrinsics.shape, (3, 3))
+    camera_poses = np.asarray(_get(sample, CAMERA_POSES.key), dtype=np.float64)
+    _require_shape(CAMERA_POSES.key, camera_poses.shape, (num_frames, 4, 4))
+    object_poses = np.asarray(_get(sample, OBJECT_POSES.key), dtype=np.float64)
     if object_poses.size == 0:
         object_poses = object_poses.reshape(0, num_frames, 4, 4)
-    _require_shape(OBJECT_POSES, object_poses.shape, (None, num_frames, 4, 4))
-    for key, array in (("camera/K", intrinsics), ("camera/poses", camera_poses), (OBJECT_POSES, object_poses)):
+    _require_shape(OBJECT_POSES.key, object_poses.shape, (None, num_frames, 4, 4))
+    for key, array in ((CAMERA_K.key, intrinsics), (CAMERA_POSES.key, camera_poses),
+                       (OBJECT_POSES.key, object_poses)):
         if not np.all(np.isfinite(array)):
             raise InputError(f"'{key}' holds NaN or inf; re-render the sample")
     if intrinsics[0, 0] <= 0 or intrinsics[1, 1] <= 0:
-        raise InputError(f"'camera/K' has non-positive focal lengths ({intrinsics[0, 0]}, {intrinsics[1, 1]})")
-    for key, poses in (("camera/poses", camera_poses), (OBJECT_POSES, object_poses)):
+        raise InputError(f"'{CAMERA_K.key}' has non-positive focal lengths ({intrinsics[0, 0]}, "
+                         f"{intrinsics[1, 1]})")
+    for key, poses in ((CAMERA_POSES.key, camera_poses), (OBJECT_POSES.key, object_poses)):
         if poses.size and np.abs(np.linalg.det(poses[..., :3, :3])).min() < 1e-9:
             raise InputError(f"'{key}' holds a singular 4x4 pose; poses must be invertible rigid transforms")
     return TrackInputs(depth, segmentation, normals, intrinsics, camera_poses, object_poses)

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from eventkubric.config import TracksConfig
+from eventkubric.contract.schema import OBJECT_POSES, SEGMENTATION
 from eventkubric.errors import InputError
 from eventkubric.tracks.geometry import pixel_rays
 from eventkubric.tracks.inputs import TrackInputs
@@ -80,7 +81,7 @@ def grid_candidates(inputs: TrackInputs, stride: int, rng: np.random.Generator) 
     if len(joined.frame) == 0:
         raise InputError("no grid pixel has a finite depth and a camera-facing normal; the render is empty")
     if joined.segment.min() < 0 or joined.segment.max() > inputs.num_objects:
-        raise InputError(f"'frames/segmentation' holds id {joined.segment.max()} but 'objects/poses' has only "
+        raise InputError(f"'{SEGMENTATION.key}' holds id {joined.segment.max()} but '{OBJECT_POSES.key}' has only "
                          f"{inputs.num_objects} objects (id k must index objects row k-1)")
     return joined
 

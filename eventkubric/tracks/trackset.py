@@ -7,7 +7,8 @@ from dataclasses import dataclass
 import h5py
 import numpy as np
 
-from eventkubric.dataset.h5io import compression
+from eventkubric.contract.h5io import compression
+from eventkubric.contract.schema import TRACK_POINTS, TRACK_QUERIES, TRACK_SEGMENT, TRACK_VISIBLE, TRACKS
 from eventkubric.errors import InputError, SampleError
 
 
@@ -49,19 +50,18 @@ def write_tracks(h5file: h5py.File, trackset: TrackSet, level: int = 5) -> None:
 
     Refuses to overwrite an existing `tracks/` group, so a half-finished rewrite cannot mix two runs.
     """
-    if "tracks" in h5file:
+    if TRACKS in h5file:
         raise SampleError(f"'{h5file.filename}' already has a tracks/ group; write tracks into a fresh sample")
-    group = h5file.create_group("tracks")
+    group = h5file.create_group(TRACKS)
     options = compression(level)
-    group.create_dataset("points", data=trackset.points, dtype="f4", **options)
-    group.create_dataset("visible", data=trackset.visible, dtype=bool, **options)
-    group.create_dataset("queries", data=trackset.queries, dtype="f4", **options)
-    group.create_dataset("segment", data=trackset.segment, dtype="u2", **options)
+    for field, data in ((TRACK_POINTS, trackset.points), (TRACK_VISIBLE, trackset.visible),
+                        (TRACK_QUERIES, trackset.queries), (TRACK_SEGMENT, trackset.segment)):
+        group.create_dataset(field.name, data=data, dtype=field.dtype, **options)
 
 
 def read_tracks(h5file: h5py.File) -> TrackSet:
     """Read a `tracks/` group back (occlusion reasons and distances are not stored)."""
-    if "tracks" not in h5file:
+    if TRACKS not in h5file:
         raise SampleError(f"'{h5file.filename}' has no tracks/ group; run the track stage first")
-    group = h5file["tracks"]
-    return TrackSet(group["points"][()], group["visible"][()], group["queries"][()], group["segment"][()])
+    group = h5file[TRACKS]
+    return TrackSet(*(group[f.name][()] for f in (TRACK_POINTS, TRACK_VISIBLE, TRACK_QUERIES, TRACK_SEGMENT)))

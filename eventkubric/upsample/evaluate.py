@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from eventkubric.config import UpsampleConfig
-from eventkubric.conventions import srgb_encode
+from eventkubric.contract.conventions import srgb_encode
 from eventkubric.errors import InputError
 from eventkubric.events import linear_to_log
 from eventkubric.upsample.interpolators import FramePair

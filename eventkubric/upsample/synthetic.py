@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from eventkubric.conventions import frame_timestamps
+from eventkubric.contract.conventions import frame_timestamps
 from eventkubric.seeding import stage_rng
 
 BACKGROUND_DEPTH = 8.0

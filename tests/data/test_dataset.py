@@ -6,7 +6,7 @@ import torch
 
 from eventkubric.data import EventKubricDataset
 from eventkubric.data.sampling import tracking_frames
-from eventkubric.conventions import frame_timestamps
+from eventkubric.contract.conventions import frame_timestamps
 from eventkubric.data.synthetic import dot_events, dot_tracks, random_sample
 
 NUM_TRACKS = 6

@@ -6,7 +6,7 @@ import pytest
 
 from eventkubric.data import EventKubricDataset
 from eventkubric.data.sample_file import event_indices, merge_ranges
-from eventkubric.conventions import EVENT_DTYPE
+from eventkubric.contract.conventions import EVENT_DTYPE
 from eventkubric.data.synthetic import dot_events, dot_tracks, write_sample_file
 from eventkubric.errors import ConfigError, DatasetError, SampleError
 

@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from eventkubric.data import event_histogram, mixed_density_stack, voxel_grid
-from eventkubric.conventions import EVENT_DTYPE
+from eventkubric.contract.conventions import EVENT_DTYPE
 from eventkubric.errors import InputError
 
 

@@ -14,7 +14,8 @@ import pytest
 
 from eventkubric import __version__
 from eventkubric.config import load_config
-from eventkubric.dataset.h5io import FORMAT_VERSION, compression, frame_dataset
+from eventkubric.contract.h5io import compression, frame_dataset
+from eventkubric.contract.schema import FORMAT_VERSION
 from eventkubric.dataset.manifest import split_of, write_manifest
 from eventkubric.dataset.sample import SAMPLES_DIR, sample_path
 

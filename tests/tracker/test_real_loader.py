@@ -8,7 +8,7 @@ import pytest
 
 from eventkubric import cli
 from eventkubric.data import EventKubricDataset
-from eventkubric.conventions import EVENT_DTYPE, frame_timestamps
+from eventkubric.contract.conventions import EVENT_DTYPE, frame_timestamps
 from eventkubric.data.synthetic import write_sample_file
 from eventkubric.events import simulate_events
 from eventkubric.seeding import stage_rng

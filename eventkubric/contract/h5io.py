@@ -1,4 +1,4 @@
-"""Shared HDF5 conventions of the sample file: Blosc/zstd compression and chunk shapes.
+"""How the sample file is stored in HDF5: Blosc/zstd compression, checksums and chunk shapes.
 
 Readers must `import hdf5plugin` (done here) so the Blosc filter is registered, as for DSEC.
 """
@@ -10,9 +10,6 @@ from typing import Any
 import h5py
 import hdf5plugin
 import numpy as np
-
-FORMAT_VERSION = 1
-
 
 def compression(level: int = 5) -> dict[str, Any]:
     """h5py dataset keyword arguments for Blosc/zstd with byte shuffle (level 0: uncompressed), plus a
@@ -46,20 +43,3 @@ def append(dataset: h5py.Dataset, values: np.ndarray) -> None:
     start = dataset.shape[0]
     dataset.resize((start + len(values),))
     dataset[start:] = values
-
-
-def first_event_index(t: h5py.Dataset | np.ndarray, ms_to_idx: np.ndarray, time_us: int,
-                      side: str = "left") -> int:
-    """First event index with t >= time_us (side 'left') or t > time_us ('right').
-
-    `ms_to_idx[m]` (DSEC meaning: first index with t >= m*1000) narrows the search to one millisecond of
-    `events/t`, so only those timestamps are read from the file.
-    """
-    total = t.shape[0]
-    if time_us < 0 or total == 0:
-        return 0
-    ms = int(time_us) // 1000
-    low = int(ms_to_idx[min(ms, len(ms_to_idx) - 1)]) if len(ms_to_idx) else 0
-    high = int(ms_to_idx[ms + 1]) if ms + 1 < len(ms_to_idx) else total
-    low, high = min(low, total), min(max(high, low), total)
-    return low + int(np.searchsorted(t[low:high], time_us, side=side))

@@ -1,14 +1,17 @@
-"""Definitions of the data contract that several stages share: the event record, frame times, sRGB.
+"""Definitions that several stages share: the event record, frame times, sRGB.
 
-Kept in one dependency-free module so the renderer, the event stage, the loader and the test-data writers
-cannot drift apart (docs/design.md, "Conventions" and "The sample file").
+Kept in the contract so the renderer, the event stage, the loader and the test-data writers cannot drift
+apart (docs/design.md, "Conventions" and "The sample file").
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-EVENT_DTYPE = np.dtype([("x", "<u2"), ("y", "<u2"), ("t", "<i8"), ("p", "i1")])
+from eventkubric.contract.schema import EVENT_FIELDS
+
+# one event as a structured record (x, y, t, p), with the dtypes of the events/* datasets
+EVENT_DTYPE = np.dtype([(f.name, f.dtype) for f in EVENT_FIELDS])
 
 
 def frame_timestamps(num_frames: int, fps: float) -> np.ndarray:

@@ -1,0 +1,146 @@
+"""Every group, dataset and attribute of a sample file with its dtype, shape and units: the one definition
+that writers, readers and the validator share (docs/design.md, "The sample file").
+
+Writers and readers take key names, leaf names and dtypes from the `Field` constants here, so a name is
+typed once. Shapes use symbols: T frames, H height, W width, E events, M milliseconds, N tracks, K objects.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import h5py
+import numpy as np
+
+FORMAT_VERSION = 1
+
+EVENTS, FRAMES, TRACKS, CAMERA, OBJECTS = GROUPS = ("events", "frames", "tracks", "camera", "objects")
+
+
+@dataclass(frozen=True)
+class Field:
+    """One dataset of the sample file: `group/name`, its dtype, symbolic shape and units."""
+
+    key: str
+    dtype: str  # numpy dtype string, or "str" for variable-length strings
+    shape: tuple[str | int, ...]
+    units: str
+    optional: bool = False  # a frames/* annotation, kept only when listed in output.annotations
+    fill: float = 0  # fill value of a frame dataset: what a pixel holds where nothing was written
+
+    @property
+    def group(self) -> str:
+        return self.key.split("/", 1)[0]
+
+    @property
+    def name(self) -> str:
+        """The dataset's name inside its group."""
+        return self.key.split("/", 1)[1]
+
+    @property
+    def h5_dtype(self) -> Any:
+        """The dtype to hand h5py (variable-length UTF-8 for "str")."""
+        return h5py.string_dtype() if self.dtype == "str" else np.dtype(self.dtype)
+
+    def frame_shape(self, height: int, width: int) -> tuple[int, ...]:
+        """Shape of one frame of a [T, H, W, ...] dataset."""
+        return tuple({"H": height, "W": width}.get(s, s) for s in self.shape[1:])
+
+
+@dataclass(frozen=True)
+class Attr:
+    """One attribute of the sample file (of the file itself unless a group is named)."""
+
+    name: str
+    kind: str  # "int", "float", "str" or "json"
+    units: str
+    required: bool = True  # checked by the validator; optional ones are written by the pipeline only
+
+
+EVENT_X = Field("events/x", "u2", ("E",), "px, column of the pixel centre")
+EVENT_Y = Field("events/y", "u2", ("E",), "px, row of the pixel centre")
+EVENT_T = Field("events/t", "i8", ("E",), "us from the sample start, non-decreasing")
+EVENT_P = Field("events/p", "i1", ("E",), "polarity, +1 or -1")
+MS_TO_IDX = Field("events/ms_to_idx", "u8", ("M",), "index of the first event with t >= m*1000 us")
+FRAME_TIMESTAMPS = Field("frames/timestamps", "i8", ("T",), "us, round(k*1e6/fps)")
+RGB = Field("frames/rgb", "u1", ("T", "H", "W", 3), "sRGB, 0..255")
+RADIANCE = Field("frames/radiance", "f2", ("T", "H", "W", 3), "linear radiance", optional=True)
+DEPTH = Field("frames/depth", "f4", ("T", "H", "W"), "m, Euclidean distance to the camera centre; inf: none",
+              optional=True, fill=np.inf)
+SEGMENTATION = Field("frames/segmentation", "u2", ("T", "H", "W"), "0 background, k: objects row k-1",
+                     optional=True)
+NORMALS = Field("frames/normals", "f2", ("T", "H", "W", 3), "world-space unit normal", optional=True)
+OBJECT_COORDINATES = Field("frames/object_coordinates", "f2", ("T", "H", "W", 3),
+                           "object space, scaled into the object's bounding box", optional=True)
+FORWARD_FLOW = Field("frames/forward_flow", "f4", ("T", "H", "W", 2), "px (dx, dy) to the next frame",
+                     optional=True)
+BACKWARD_FLOW = Field("frames/backward_flow", "f4", ("T", "H", "W", 2), "px (dx, dy) to the previous frame",
+                      optional=True)
+TRACK_POINTS = Field("tracks/points", "f4", ("N", "T", 2), "px (x, y), pixel centres at integers")
+TRACK_VISIBLE = Field("tracks/visible", "bool", ("N", "T"), "true where the point is seen")
+TRACK_QUERIES = Field("tracks/queries", "f4", ("N", 3), "(frame, x px, y px)")
+TRACK_SEGMENT = Field("tracks/segment", "u2", ("N",), "segmentation id the point lies on")
+CAMERA_K = Field("camera/K", "f8", (3, 3), "px, pinhole intrinsics")
+CAMERA_POSES = Field("camera/poses", "f8", ("T", 4, 4), "camera-to-world, OpenCV axes, m")
+OBJECT_ASSET_ID = Field("objects/asset_id", "str", ("K",), "asset name")
+OBJECT_POSES = Field("objects/poses", "f8", ("K", "T", 4, 4), "world-from-object, m")
+OBJECT_IS_DYNAMIC = Field("objects/is_dynamic", "bool", ("K",), "thrown (true) or static")
+OBJECT_SCALE = Field("objects/scale", "f4", ("K",), "scale factor of the asset")
+
+EVENT_FIELDS = (EVENT_X, EVENT_Y, EVENT_T, EVENT_P)  # the event record, in its order
+FRAME_PASSES = (RGB, RADIANCE, DEPTH, SEGMENTATION, NORMALS, OBJECT_COORDINATES, FORWARD_FLOW, BACKWARD_FLOW)
+FIELDS: dict[str, Field] = {f.key: f for f in (
+    *EVENT_FIELDS, MS_TO_IDX, FRAME_TIMESTAMPS, *FRAME_PASSES, TRACK_POINTS, TRACK_VISIBLE, TRACK_QUERIES,
+    TRACK_SEGMENT, CAMERA_K, CAMERA_POSES, OBJECT_ASSET_ID, OBJECT_POSES, OBJECT_IS_DYNAMIC, OBJECT_SCALE)}
+
+ANNOTATIONS = tuple(f.name for f in FRAME_PASSES if f.optional)  # the frames/* a config may drop
+
+NUM_EVENTS = Attr("num_events", "int", "events; also an attr of the events group", required=False)
+ATTR_SPECS: tuple[Attr, ...] = (
+    Attr("format_version", "int", f"sample-file format, {FORMAT_VERSION}"),
+    Attr("eventkubric_version", "str", "package version that wrote the file"),
+    Attr("index", "int", "sample index in the dataset"),
+    Attr("seed", "int", "seed the sample was made from"),
+    Attr("split", "str", "train, val or test"),
+    Attr("config", "json", "the dataset's Config.to_dict()"),
+    Attr("fps", "float", "Hz"),
+    Attr("num_frames", "int", "frames"),
+    Attr("width", "int", "px"),
+    Attr("height", "int", "px"),
+    Attr("camera_motion", "str", "linear or panning"),
+    Attr("contrast_threshold_pos", "float", "log intensity"),
+    Attr("contrast_threshold_neg", "float", "log intensity"),
+    Attr("dataset_seed", "int", "the dataset's seed", required=False),
+    Attr("attempt", "int", "retry number the seed belongs to", required=False),
+    NUM_EVENTS,
+    Attr("stored_bytes", "json", "bytes on disk per group", required=False),
+    Attr("timings", "json", "s per stage", required=False),
+    Attr("content_sha256", "json", "digest per dataset", required=False),
+)
+ATTRS = tuple(a.name for a in ATTR_SPECS if a.required)
+
+
+def annotation_key(name: str) -> str:
+    """The dataset key of a `frames/*` annotation named in output.annotations."""
+    return f"{FRAMES}/{name}"
+
+
+def dtype_matches(actual: np.dtype, expected: str) -> bool:
+    """True when an h5py dataset dtype is the contract dtype (strings: any variable or fixed string)."""
+    if expected == "str":
+        return actual.kind in ("S", "U", "O")
+    return np.dtype(actual) == np.dtype(expected)
+
+
+def shape_problem(actual: tuple[int, ...], expected: tuple[str | int, ...], sizes: dict[str, int]) -> str | None:
+    """Bind shape symbols in `sizes` (first use fixes them); return a message if the shape disagrees."""
+    if len(actual) != len(expected):
+        return f"has {len(actual)} dimensions {actual}, expected {len(expected)} {expected}"
+    for got, want in zip(actual, expected):
+        if isinstance(want, int):
+            if got != want:
+                return f"shape {actual} does not match {expected}"
+        elif sizes.setdefault(want, got) != got:
+            return f"shape {actual} disagrees with {want}={sizes[want]} seen elsewhere"
+    return None
