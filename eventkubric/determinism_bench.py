@@ -28,6 +28,7 @@ import torch
 
 from eventkubric.config import Config, config_from_dict, load_config
 from eventkubric.config_loader import merge_into
+from eventkubric.contract.schema import FRAMES
 from eventkubric.events.stage import events_in_memory, simulator_from_config
 from eventkubric.upsample.bench import render_frames
 from eventkubric.upsample.stream import upsample_frames
@@ -64,8 +65,8 @@ def child(path: str, config_json: str, out: str) -> None:
     first loads the network)."""
     cfg = config_from_dict(json.loads(config_json))
     with h5py.File(path, "r") as h5:
-        events_of(h5["frames"], cfg)
-        events, seconds = events_of(h5["frames"], cfg)
+        events_of(h5[FRAMES], cfg)
+        events, seconds = events_of(h5[FRAMES], cfg)
     np.savez(out, events=events, seconds=seconds)
 
 
@@ -88,7 +89,7 @@ def run_benchmark(quick: bool = False) -> dict:
         path, folder = Path(tmp) / "frames.h5", Path(tmp)
         render_frames(cfg, path, size, num_frames, cfg.render.fps, samples=4)
         with h5py.File(path, "r") as h5:
-            frames = h5["frames"]
+            frames = h5[FRAMES]
             runs = {}
             for name, threads, caller in (("fixed_after_1", 1, 1), ("fixed_after_2", 1, 2)):
                 torch.set_num_threads(caller)

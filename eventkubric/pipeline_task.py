@@ -24,7 +24,7 @@ import numpy as np
 
 from eventkubric import __version__, crash
 from eventkubric.config import Config, config_from_dict
-from eventkubric.contract.schema import ANNOTATIONS, FORMAT_VERSION, annotation_key
+from eventkubric.contract.schema import ANNOTATIONS, FORMAT_VERSION, FRAMES, annotation_key
 from eventkubric.dataset.digest import content_digests
 from eventkubric.dataset.manifest import failure_path
 from eventkubric.dataset.sample import (STAGE_LOG, WORK_DIR, pack, publish, sample_name, sample_path,
@@ -164,7 +164,7 @@ def finish_sample(h5: h5py.File, cfg: Config, attrs: dict[str, Any], packed: Pat
     clock.enter("events")
     events_rng = stage_rng(seed, index, "events")
     c_pos, c_neg = sample_thresholds(events_rng, cfg.events)
-    frames = TimedIterator(upsample_frames(h5["frames"], cfg))
+    frames = TimedIterator(upsample_frames(h5[FRAMES], cfg))
     num_events = write_events(frames, h5, cfg.events, c_pos, c_neg, events_rng)
     clock.enter("tracks")
     write_tracks(h5, compute_tracks(h5, cfg.tracks, stage_rng(seed, index, "tracks")),

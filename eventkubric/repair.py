@@ -16,9 +16,10 @@ from typing import Any
 
 from eventkubric.backends import run_pool
 from eventkubric.config import config_from_dict
+from eventkubric.contract.sample_file import open_sample
 from eventkubric.dataset.checks import SampleReport
 from eventkubric.dataset.manifest import read_manifest, split_of
-from eventkubric.dataset.sample import DAMAGED_DIR, MANIFEST, open_sample, sample_index, sample_path
+from eventkubric.dataset.sample import DAMAGED_DIR, MANIFEST, sample_index, sample_path
 from eventkubric.errors import DatasetError, SampleError
 from eventkubric.pipeline import finish_manifest
 from eventkubric.pipeline_task import SampleJob, SampleOutcome, attempt_seed

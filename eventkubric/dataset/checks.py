@@ -1,4 +1,5 @@
-"""Contract checks of one sample file: structure (groups, dtypes, shapes) and content.
+"""Checks of one sample file against the contract (eventkubric.contract.schema): structure (attrs, groups,
+dtypes, shapes) and content.
 
 Content checks read every dataset in bounded pieces (frame by frame, event chunks), so a corrupted chunk
 is found and a paper-size sample never has to fit in memory.
@@ -13,9 +14,11 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from eventkubric.config import ANNOTATIONS
-from eventkubric.dataset.sample import open_sample
-from eventkubric.dataset.schema import ATTRS, FIELDS, GROUPS, dtype_matches, shape_problem
+from eventkubric.contract.sample_file import open_sample
+from eventkubric.contract.schema import (ANNOTATIONS, ATTRS, CAMERA_K, CAMERA_POSES, DEPTH, EVENT_FIELDS, FIELDS,
+                                         FRAME_PASSES, FRAME_TIMESTAMPS, GROUPS, MS_TO_IDX, OBJECT_IS_DYNAMIC,
+                                         OBJECT_POSES, RGB, SEGMENTATION, TRACK_POINTS, TRACK_QUERIES,
+                                         TRACK_SEGMENT, TRACK_VISIBLE, dtype_matches, shape_problem)
 from eventkubric.errors import SampleError
 
 EVENT_CHUNK = 1 << 22
@@ -60,7 +63,7 @@ def _check_structure(h5: h5py.File, report: SampleReport) -> dict[str, int]:
     kept = _kept_annotations(h5, report)
     for key, spec in FIELDS.items():
         if key not in h5:
-            if not spec.optional or key.split("/", 1)[1] in kept:
+            if not spec.optional or spec.name in kept:
                 report.problems.append(f"dataset '{key}' missing")
             continue
         data = h5[key]
@@ -69,15 +72,25 @@ def _check_structure(h5: h5py.File, report: SampleReport) -> dict[str, int]:
         problem = shape_problem(data.shape, spec.shape, sizes)
         if problem:
             report.problems.append(f"'{key}' {problem}")
+    unknown = sorted(set(dataset_keys(h5)) - set(FIELDS))
+    if unknown:
+        report.problems.append(f"datasets {unknown} are not in the contract (eventkubric.contract.schema)")
     return sizes
 
 
+def dataset_keys(h5: h5py.File) -> list[str]:
+    """Every dataset of the file as 'group/name'."""
+    keys: list[str] = []
+    h5.visititems(lambda name, obj: keys.append(name) if isinstance(obj, h5py.Dataset) else None)
+    return keys
+
+
 def _check_events(h5: h5py.File, sizes: dict[str, int], report: SampleReport) -> None:
-    x, y, t, p = (h5[f"events/{k}"] for k in "xytp")
+    x, y, t, p = (h5[f.key] for f in EVENT_FIELDS)
     count = t.shape[0]
     report.events = count
-    end_us = int(h5["frames/timestamps"][-1]) if h5["frames/timestamps"].shape[0] else 0
-    ms_to_idx = h5["events/ms_to_idx"][:].astype(np.int64)
+    end_us = int(h5[FRAME_TIMESTAMPS.key][-1]) if h5[FRAME_TIMESTAMPS.key].shape[0] else 0
+    ms_to_idx = h5[MS_TO_IDX.key][:].astype(np.int64)
     expected = np.zeros(len(ms_to_idx), dtype=np.int64)
     thresholds = np.arange(len(ms_to_idx), dtype=np.int64) * 1000
     previous = None
@@ -107,46 +120,46 @@ def _check_events(h5: h5py.File, sizes: dict[str, int], report: SampleReport) ->
 
 def _check_frames(h5: h5py.File, sizes: dict[str, int], num_objects: int, report: SampleReport) -> None:
     fps = float(h5.attrs.get("fps", 0) or 0)
-    stamps = h5["frames/timestamps"][:]
+    stamps = h5[FRAME_TIMESTAMPS.key][:]
     report.frames = len(stamps)
     if fps > 0 and np.abs(stamps - np.arange(len(stamps)) * 1e6 / fps).max(initial=0) > 1.0:
         report.problems.append(f"frames/timestamps are not k*1e6/fps us (fps {fps})")
-    for name in ("rgb", *ANNOTATIONS):
-        if f"frames/{name}" not in h5:
+    for spec in FRAME_PASSES:
+        if spec.key not in h5:
             continue
-        data = h5[f"frames/{name}"]
+        data = h5[spec.key]
         for k in range(data.shape[0]):
             frame = data[k]
-            if name == "rgb":
+            if spec is RGB:
                 continue
-            if name == "segmentation":
+            if spec is SEGMENTATION:
                 if frame.max(initial=0) > num_objects:
-                    report.problems.append(f"frames/segmentation frame {k} has ids above {num_objects} objects")
+                    report.problems.append(f"{spec.key} frame {k} has ids above {num_objects} objects")
                     break
-            elif name == "depth":
+            elif spec is DEPTH:
                 if np.isnan(frame).any() or (frame <= 0).any():
-                    report.problems.append(f"frames/depth frame {k} has NaN or non-positive distances")
+                    report.problems.append(f"{spec.key} frame {k} has NaN or non-positive distances")
                     break
             elif not np.isfinite(frame).all():
-                report.problems.append(f"frames/{name} frame {k} has non-finite values")
+                report.problems.append(f"{spec.key} frame {k} has non-finite values")
                 break
 
 
 def _check_poses(h5: h5py.File, report: SampleReport) -> None:
-    for key in ("camera/poses", "objects/poses"):
+    for key in (CAMERA_POSES.key, OBJECT_POSES.key):
         poses = h5[key][:]
         if not np.isfinite(poses).all() or (poses.size and np.abs(
                 poses[..., 3, :] - np.array([0, 0, 0, 1])).max() > POSE_TOLERANCE):
             report.problems.append(f"'{key}' are not finite rigid 4x4 matrices (last row 0 0 0 1)")
-    K = h5["camera/K"][:]
+    K = h5[CAMERA_K.key][:]
     if not np.isfinite(K).all() or not np.allclose(K[2], (0, 0, 1)) or K[0, 0] <= 0 or K[1, 1] <= 0:
-        report.problems.append("'camera/K' is not a pinhole intrinsic matrix")
+        report.problems.append(f"'{CAMERA_K.key}' is not a pinhole intrinsic matrix")
 
 
 def _check_tracks(h5: h5py.File, sizes: dict[str, int], num_objects: int, report: SampleReport) -> None:
-    points = h5["tracks/points"][:]
-    visible = h5["tracks/visible"][:].astype(bool)
-    queries = h5["tracks/queries"][:]
+    points = h5[TRACK_POINTS.key][:]
+    visible = h5[TRACK_VISIBLE.key][:].astype(bool)
+    queries = h5[TRACK_QUERIES.key][:]
     report.tracks = len(points)
     if not np.isfinite(points[visible]).all():
         report.problems.append("tracks/points are not finite where visible")
@@ -156,7 +169,8 @@ def _check_tracks(h5: h5py.File, sizes: dict[str, int], num_objects: int, report
     if seen.size and ((seen < -0.5).any() or (seen[:, 0] > width - 0.5).any()
                       or (seen[:, 1] > height - 0.5).any()):
         report.problems.append("tracks/points visible outside the image")
-    if h5["tracks/segment"].shape[0] and h5["tracks/segment"][:].max() > num_objects:
+    segment = h5[TRACK_SEGMENT.key]
+    if segment.shape[0] and segment[:].max() > num_objects:
         report.problems.append(f"tracks/segment names objects beyond the {num_objects} in objects/")
     if not len(queries):
         return
@@ -182,7 +196,7 @@ def check_sample(path: str | Path) -> SampleReport:
             sizes = _check_structure(h5, report)
             if report.problems:
                 return report
-            num_objects = h5["objects/is_dynamic"].shape[0]
+            num_objects = h5[OBJECT_IS_DYNAMIC.key].shape[0]
             _check_frames(h5, sizes, num_objects, report)
             _check_events(h5, sizes, report)
             _check_tracks(h5, sizes, num_objects, report)

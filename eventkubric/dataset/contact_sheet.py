@@ -14,8 +14,10 @@ import cv2
 import numpy as np
 
 from eventkubric.atomic import atomic_path
+from eventkubric.contract.event_window import EventWindow
+from eventkubric.contract.sample_file import open_sample
+from eventkubric.contract.schema import FRAME_TIMESTAMPS, RGB, TRACK_POINTS, TRACK_VISIBLE
 from eventkubric.dataset.preview import draw_tracks, event_image, track_colours
-from eventkubric.dataset.sample import open_sample
 
 COLUMNS = 2
 CELL_PX = 128  # the shorter image side after integer upscaling (at least 1x)
@@ -26,14 +28,14 @@ TRACKS = 12
 def _cell(path: Path, scale: int) -> np.ndarray:
     with open_sample(path) as h5:
         height, width = int(h5.attrs["height"]), int(h5.attrs["width"])
-        stamps = h5["frames/timestamps"][:]
+        stamps = h5[FRAME_TIMESTAMPS.key][:]
         last = min(TRACK_FRAMES, len(stamps) - 1)
-        events = event_image(h5, int(stamps[0]), int(stamps[1]), height, width)
-        count = h5["tracks/points"].shape[0]
+        events = event_image(EventWindow(h5), int(stamps[0]), int(stamps[1]), height, width)
+        count = h5[TRACK_POINTS.key].shape[0]
         chosen = np.unique(np.linspace(0, count - 1, min(TRACKS, count)).astype(int)) if count else []
-        points = h5["tracks/points"][:][chosen]
-        visible = h5["tracks/visible"][:][chosen].astype(bool)
-        rgb = h5["frames/rgb"][0]
+        points = h5[TRACK_POINTS.key][:][chosen]
+        visible = h5[TRACK_VISIBLE.key][:][chosen].astype(bool)
+        rgb = h5[RGB.key][0]
     upscale = lambda image: np.ascontiguousarray(np.repeat(np.repeat(image, scale, 0), scale, 1))  # noqa: E731
     events = upscale(events)
     draw_tracks(events, points, visible, last, scale, last, track_colours(len(chosen)))

@@ -19,17 +19,20 @@ import h5py
 import numpy as np
 
 from eventkubric.atomic import partial_path, remove_stale_partials
+from eventkubric.contract.sample_file import open_sample
+from eventkubric.contract.schema import (BACKWARD_FLOW, DEPTH, EVENT_FIELDS, EVENT_T, FORWARD_FLOW, FRAMES, NORMALS,
+                                         OBJECT_COORDINATES, RGB, SEGMENTATION, TRACK_POINTS, TRACK_VISIBLE)
 from eventkubric.dataset.manifest import SPLITS, read_split
-from eventkubric.dataset.sample import SAMPLES_DIR, open_sample, write_json_atomic
+from eventkubric.dataset.sample import SAMPLES_DIR, write_json_atomic
 from eventkubric.errors import DatasetError
 
 ETAP_FRAMES = 96
 ETAP_DURATION_S = 2.0
 ETAP_MIN_TRACKS = 500  # its evaluation config's traj_per_sample; samples with P <= this are skipped
 RASTER_OFFSET = 0.5
-ANNOTATION_NAMES = {"depth": "depth", "segmentation": "segmentation", "normals": "normal",
-                    "object_coordinates": "object_coordinates", "forward_flow": "forward_flow",
-                    "backward_flow": "backward_flow"}
+ANNOTATION_NAMES = {DEPTH.name: "depth", SEGMENTATION.name: "segmentation", NORMALS.name: "normal",
+                    OBJECT_COORDINATES.name: "object_coordinates", FORWARD_FLOW.name: "forward_flow",
+                    BACKWARD_FLOW.name: "backward_flow"}  # ours -> ETAP's names
 
 
 def time_scale(fps: float, map_time: bool) -> float:
@@ -43,20 +46,20 @@ def exported_event_ns(t_us: np.ndarray, scale: float) -> np.ndarray:
 
 
 def write_annotations(h5: h5py.File, folder: Path) -> int:
-    points = h5["tracks/points"][:].astype(np.float32) + np.float32(RASTER_OFFSET)
-    occluded = ~h5["tracks/visible"][:].astype(bool)
+    points = h5[TRACK_POINTS.key][:].astype(np.float32) + np.float32(RASTER_OFFSET)
+    occluded = ~h5[TRACK_VISIBLE.key][:].astype(bool)
     np.save(folder / "annotations.npy", {"target_points": points, "occluded": occluded}, allow_pickle=True)
     return len(points)
 
 
 def write_frames(h5: h5py.File, folder: Path) -> None:
-    frames = h5["frames"]
-    count, height, width, _ = frames["rgb"].shape
+    frames = h5[FRAMES]
+    count, height, width, _ = frames[RGB.name].shape
     with h5py.File(folder / "data.hdf5", "w") as out:
         rgba = out.create_dataset("rgba", shape=(count, height, width, 4), dtype=np.uint8,
                                   chunks=(1, height, width, 4))
         for k in range(count):
-            rgb = frames["rgb"][k]
+            rgb = frames[RGB.name][k]
             rgba[k] = np.concatenate([rgb[..., ::-1], np.full((height, width, 1), 255, np.uint8)], axis=-1)
         out.create_dataset("subsample_indices", data=np.arange(count, dtype=np.int64))
         for ours, theirs in ANNOTATION_NAMES.items():
@@ -70,12 +73,12 @@ def write_frames(h5: h5py.File, folder: Path) -> None:
 
 def write_events(h5: h5py.File, folder: Path, scale: float, per_file: int) -> int:
     (folder / "events").mkdir()
-    count = h5["events/t"].shape[0]
+    count = h5[EVENT_T.key].shape[0]
     for number, start in enumerate(range(0, max(count, 1), per_file)):
         stop = min(count, start + per_file)
-        t_ns = exported_event_ns(h5["events/t"][start:stop], scale)
-        np.savez(folder / "events" / f"{number:05d}.npz", x=h5["events/x"][start:stop],
-                 y=h5["events/y"][start:stop], t=t_ns, p=h5["events/p"][start:stop])
+        columns = {f.name: h5[f.key][start:stop] for f in EVENT_FIELDS}  # x, y, t, p: the npz order
+        columns[EVENT_T.name] = exported_event_ns(columns[EVENT_T.name], scale)
+        np.savez(folder / "events" / f"{number:05d}.npz", **columns)
     return count
 
 

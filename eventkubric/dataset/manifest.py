@@ -15,9 +15,10 @@ import numpy as np
 
 from eventkubric import __version__
 from eventkubric.config import Config
-from eventkubric.contract.schema import FORMAT_VERSION
-from eventkubric.dataset.sample import (FAILED_DIR, MANIFEST, SPLITS_DIR, SUFFIX, list_samples, open_sample,
-                                        sample_name, write_json_atomic, write_text_atomic)
+from eventkubric.contract.sample_file import open_sample
+from eventkubric.contract.schema import EVENT_T, FORMAT_VERSION, TRACK_POINTS
+from eventkubric.dataset.sample import (FAILED_DIR, MANIFEST, SPLITS_DIR, SUFFIX, list_samples, sample_name,
+                                        write_json_atomic, write_text_atomic)
 from eventkubric.errors import DatasetError, SampleError
 from eventkubric.seeding import stage_rng
 
@@ -87,8 +88,8 @@ def _sample_entry(path: Path, previous: dict[str, Any]) -> dict[str, Any]:
             return {
                 "split": str(h5.attrs.get("split", "")),
                 "seed": int(h5.attrs.get("seed", -1)),
-                "events": int(h5["events/t"].shape[0]) if "events/t" in h5 else 0,
-                "tracks": int(h5["tracks/points"].shape[0]) if "tracks/points" in h5 else 0,
+                "events": int(h5[EVENT_T.key].shape[0]) if EVENT_T.key in h5 else 0,
+                "tracks": int(h5[TRACK_POINTS.key].shape[0]) if TRACK_POINTS.key in h5 else 0,
                 "file_bytes": path.stat().st_size,
                 "timings": json.loads(h5.attrs.get("timings", "{}")),
                 "content_sha256": json.loads(h5.attrs.get("content_sha256", "{}")),

@@ -15,7 +15,9 @@ import cv2
 import h5py
 import numpy as np
 
-from eventkubric.dataset.sample import event_range, open_sample
+from eventkubric.contract.event_window import EventWindow
+from eventkubric.contract.sample_file import open_sample
+from eventkubric.contract.schema import EVENT_P, EVENT_X, EVENT_Y, FRAME_TIMESTAMPS, RGB, TRACK_POINTS, TRACK_VISIBLE
 from eventkubric.errors import InputError
 
 POSITIVE = (255, 40, 40)
@@ -23,13 +25,13 @@ NEGATIVE = (40, 80, 255)
 BACKGROUND = (0, 0, 0)
 
 
-def event_image(h5: h5py.File, start_us: int, stop_us: int, height: int, width: int) -> np.ndarray:
+def event_image(events: EventWindow, start_us: int, stop_us: int, height: int, width: int) -> np.ndarray:
     """RGB image of the events in [start, stop): the last polarity at each pixel wins."""
     image = np.zeros((height, width, 3), dtype=np.uint8)
     image[:] = BACKGROUND
-    a, b = event_range(h5, start_us, stop_us)
+    a, b = events.span(start_us, stop_us)
     if b > a:
-        x, y, p = (h5[f"events/{k}"][a:b] for k in "xyp")
+        x, y, p = (events.column(f.name, a, b) for f in (EVENT_X, EVENT_Y, EVENT_P))
         image[y, x] = np.where((p > 0)[:, None], POSITIVE, NEGATIVE)
     return image
 
@@ -58,19 +60,21 @@ def draw_tracks(image: np.ndarray, points: np.ndarray, visible: np.ndarray, fram
 def preview_frames(h5: h5py.File, scale: int, tail: int, max_tracks: int,
                    with_rgb: bool) -> Iterator[np.ndarray]:
     height, width = int(h5.attrs["height"]), int(h5.attrs["width"])
-    stamps = h5["frames/timestamps"][:]
-    chosen = np.linspace(0, h5["tracks/points"].shape[0] - 1, min(max_tracks, h5["tracks/points"].shape[0]))
+    stamps = h5[FRAME_TIMESTAMPS.key][:]
+    count = h5[TRACK_POINTS.key].shape[0]
+    chosen = np.linspace(0, count - 1, min(max_tracks, count))
     chosen = np.unique(chosen.astype(int)) if len(chosen) else np.zeros(0, int)
-    points = h5["tracks/points"][:][chosen]
-    visible = h5["tracks/visible"][:][chosen].astype(bool)
+    points = h5[TRACK_POINTS.key][:][chosen]
+    visible = h5[TRACK_VISIBLE.key][:][chosen].astype(bool)
     colours = track_colours(len(chosen))
+    window = EventWindow(h5)
     for k in range(len(stamps)):
         start = int(stamps[k - 1]) if k else int(stamps[0])
-        events = event_image(h5, start, int(stamps[k]), height, width)
+        events = event_image(window, start, int(stamps[k]), height, width)
         events = np.ascontiguousarray(np.repeat(np.repeat(events, scale, 0), scale, 1))
         draw_tracks(events, points, visible, k, scale, tail, colours)
         if with_rgb:
-            rgb = np.repeat(np.repeat(h5["frames/rgb"][k], scale, 0), scale, 1)
+            rgb = np.repeat(np.repeat(h5[RGB.key][k], scale, 0), scale, 1)
             events = np.concatenate([rgb, events], axis=1)
         yield even_sized(events)
 

@@ -1,4 +1,4 @@
-"""Where sample files live in a dataset folder, how they are opened, packed and published atomically.
+"""Where sample files live in a dataset folder, how they are packed and published atomically.
 
 A sample becomes visible under `DATASET/samples/sample_XXXXXX.h5` only through `os.replace` of a complete,
 closed and fsynced file, so a killed run never leaves a partial file under a final name.
@@ -14,7 +14,6 @@ from typing import Any, Iterable
 import h5py
 
 from eventkubric.atomic import atomic_path
-from eventkubric.contract import h5io  # also registers the Blosc filter for readers
 from eventkubric.errors import SampleError
 
 SAMPLES_DIR = "samples"
@@ -56,17 +55,6 @@ def list_samples(root: str | Path) -> dict[int, Path]:
             except SampleError:
                 continue
     return dict(sorted(found.items()))
-
-
-def open_sample(path: str | Path) -> h5py.File:
-    """Open a sample read-only, or raise SampleError naming the file and what is wrong."""
-    path = Path(path)
-    if not path.is_file():
-        raise SampleError(f"sample file '{path}' does not exist")
-    try:
-        return h5py.File(path, "r")
-    except OSError as exc:
-        raise SampleError(f"sample file '{path}' is not a readable HDF5 file ({exc}); regenerate it") from None
 
 
 def write_text_atomic(path: str | Path, text: str) -> None:
@@ -125,9 +113,3 @@ def publish(packed: str | Path, root: str | Path, index: int) -> Path:
     final = sample_path(root, index)
     os.replace(packed, final)
     return final
-
-
-def event_range(h5: h5py.File, start_us: int, stop_us: int) -> tuple[int, int]:
-    """Indices [a, b) of the events with start_us <= t < stop_us, reading only a few ms via ms_to_idx."""
-    t, ms_to_idx = h5["events/t"], h5["events/ms_to_idx"][:]
-    return h5io.first_event_index(t, ms_to_idx, start_us), h5io.first_event_index(t, ms_to_idx, stop_us)

@@ -13,7 +13,9 @@ from pathlib import Path
 import numpy as np
 
 from eventkubric.dataset.contact_sheet import write_contact_sheet
-from eventkubric.dataset.sample import list_samples, open_sample
+from eventkubric.contract.sample_file import open_sample
+from eventkubric.contract.schema import EVENT_T, MS_TO_IDX, OBJECT_IS_DYNAMIC, TRACK_VISIBLE
+from eventkubric.dataset.sample import list_samples
 from eventkubric.errors import DatasetError
 
 
@@ -29,11 +31,11 @@ class SampleStats:
 
 def sample_stats(path: Path) -> SampleStats:
     with open_sample(path) as h5:
-        ms_to_idx = h5["events/ms_to_idx"][:].astype(np.int64)
-        count = h5["events/t"].shape[0]
+        ms_to_idx = h5[MS_TO_IDX.key][:].astype(np.int64)
+        count = h5[EVENT_T.key].shape[0]
         rate = np.diff(np.append(ms_to_idx, count))
-        visible = h5["tracks/visible"][:]
-        dynamic = h5["objects/is_dynamic"][:]
+        visible = h5[TRACK_VISIBLE.key][:]
+        dynamic = h5[OBJECT_IS_DYNAMIC.key][:]
         return SampleStats(path.stem, count, rate, float(visible.mean()) if visible.size else 0.0,
                            len(dynamic), int(dynamic.sum()))
 

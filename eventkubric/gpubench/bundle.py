@@ -2,7 +2,7 @@
 
 hdf5plugin's wheel is 46 MB, mostly compression filters this project never uses; with the 35 MB of RIFE
 weights and the keyframes it would not fit the 64 MiB a run may carry. The sample files use only Blosc
-(`dataset/h5io.py`, zstd inside), so the slim copy keeps the Python package and `libh5blosc` and
+(`contract/h5io.py`, zstd inside), so the slim copy keeps the Python package and `libh5blosc` and
 declares only that filter as built in (hdf5plugin then skips the others quietly instead of failing to
 find them). The result is a zip with the wheel's layout, unpacked on the GPU machine by
 scripts/gpu_check.sh.

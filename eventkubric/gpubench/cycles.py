@@ -16,6 +16,7 @@ import h5py
 import numpy as np
 
 from eventkubric.config import load_config
+from eventkubric.contract.schema import RGB
 from eventkubric.gpubench.kernels import psnr_db
 from eventkubric.gpubench.runner import Skip, Target, has_bpy
 
@@ -50,10 +51,10 @@ def render_check(target: Target) -> tuple[dict[str, Any], list[str]]:
         paths = {"cpu": Path(tmp) / "cpu.h5", "device": Path(tmp) / "device.h5"}
         timings = {name: _render(d, preset, paths[name]) for name, d in (("device", device), ("cpu", "cpu"))}
         with h5py.File(paths["cpu"]) as cpu, h5py.File(paths["device"]) as dev:
-            psnr = psnr_db(cpu["frames/rgb"][0] / 255.0, dev["frames/rgb"][0] / 255.0)
+            psnr = psnr_db(cpu[RGB.key][0] / 255.0, dev[RGB.key][0] / 255.0)
             agree = {name: agreement(cpu[f"frames/{name}"][0], dev[f"frames/{name}"][0], *tol)
                      for name, tol in TOLERANCES.items()}
-            size = dev["frames/rgb"].shape[1:3]
+            size = dev[RGB.key].shape[1:3]
     frames = timings["device"]["num_frames"]
     figures = {"preset": preset, "size": list(size), "device": timings["device"]["device"],
                "beauty_seconds_per_frame": round(timings["device"]["beauty_s"] / frames, 3),

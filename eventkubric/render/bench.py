@@ -23,6 +23,7 @@ import h5py
 import numpy as np
 
 from eventkubric.config import Config, load_config
+from eventkubric.contract.schema import FRAMES, RGB
 from eventkubric.render.levers import BASELINE, LEVERS, QUICK_LEVERS, Lever
 
 REFERENCE_SAMPLES = 256
@@ -82,7 +83,7 @@ def _scores(path: Path, reference: dict, cfg: Config, seed: int) -> dict:
     from eventkubric.upsample.stream import read_timestamps
 
     with h5py.File(path) as h5file:
-        frames = h5file["frames"]
+        frames = h5file[FRAMES]
         rgb = frames["rgb"][:]
         out = {"psnr_db": psnr(rgb, reference["rgb"])}
         if frames["forward_flow"][0].any():  # a beauty-only render has no flow to upsample with
@@ -110,8 +111,8 @@ def run_levers(size: int = 256, frames: int = 2, seed: int = 4, levers: tuple[Le
         ref_cfg = load_config(preset, overrides=[*shape, *BASELINE, f"render.samples={REFERENCE_SAMPLES}"])
         result["reference_cpu_s_per_frame"] = _render(spec, traj, ref_cfg, Lever("reference"), folder / "ref.h5")
         with h5py.File(folder / "ref.h5") as h5file:
-            reference = {"rgb": h5file["frames/rgb"][:],
-                         "events": _clip_events(h5file["frames"], baseline_cfg, seed)}
+            reference = {"rgb": h5file[RGB.key][:],
+                         "events": _clip_events(h5file[FRAMES], baseline_cfg, seed)}
         baseline_cpu = [_render(spec, traj, baseline_cfg, Lever("baseline"), folder / "baseline.h5")]
         result["baseline"] = _scores(folder / "baseline.h5", reference, baseline_cfg, seed)
         variants = {}

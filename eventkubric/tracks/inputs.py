@@ -1,6 +1,6 @@
 """The rendered sample as the track stage reads it: checked once, then read one frame at a time.
 
-`sample` is any mapping with the contract keys ("frames/depth", "camera/K", ...): an open h5py.File or a
+`sample` is any mapping with the contract keys (`DEPTH.key`, `CAMERA_K.key`, ...): an open h5py.File or a
 dict of numpy arrays. Frames are read on demand so a paper-size sample (512x512x96) never sits in memory.
 """
 

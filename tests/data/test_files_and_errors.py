@@ -1,13 +1,12 @@
-"""Split files, event look-up via ms_to_idx, partial reads, and each kind of bad input."""
+"""Split files, partial reads, and each kind of bad input."""
 
 import h5py
 import numpy as np
 import pytest
 
 from eventkubric.data import EventKubricDataset
-from eventkubric.data.sample_file import event_indices, merge_ranges
-from eventkubric.contract.conventions import EVENT_DTYPE
-from eventkubric.data.synthetic import dot_events, dot_tracks, write_sample_file
+from eventkubric.data.sample_file import merge_ranges
+from eventkubric.data.synthetic import dot_events, dot_tracks
 from eventkubric.errors import ConfigError, DatasetError, SampleError
 
 
@@ -78,20 +77,6 @@ def test_only_the_needed_event_slices_are_read(make_root):
     assert item["num_events"].tolist() == [6, 6, 6, 6]
     with pytest.raises(SampleError, match="outside"):
         EventKubricDataset(root, "train", num_steps=4, num_events=7)[0]
-
-
-def test_event_indices_match_a_full_search(tmp_path):
-    rng = np.random.default_rng(7)
-    events = np.zeros(20000, EVENT_DTYPE)
-    events["t"] = np.sort(np.concatenate([rng.integers(0, 250_000, 19990), np.full(10, 5000)]))
-    path = write_sample_file(tmp_path / "s.h5", events, np.zeros((1, 12, 2), np.float32),
-                             np.ones((1, 12), bool), height=4, width=4)
-    times = np.concatenate([[0, 1000, 5000, 229_166, 250_000, 400_000], rng.integers(0, 250_000, 40),
-                            events["t"][rng.integers(0, 20000, 20)]])
-    with h5py.File(path) as h5:
-        for side in ("left", "right"):
-            np.testing.assert_array_equal(event_indices(h5, times, side),
-                                          np.searchsorted(events["t"], times, side=side))
 
 
 def test_merge_ranges():

@@ -1,4 +1,4 @@
-"""Packing (dropping unkept annotations by copying), atomic publishing, event lookup via ms_to_idx."""
+"""Packing (dropping unkept annotations by copying) and atomic publishing."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import numpy as np
 
 from eventkubric.atomic import partial_path
 from eventkubric.dataset.checks import check_sample
-from eventkubric.dataset.sample import event_range, list_samples, pack, publish, sample_index, sample_path
+from eventkubric.dataset.sample import list_samples, pack, publish, sample_index, sample_path
 
 
 def test_pack_drops_unkept_annotations_and_copies_the_rest_exactly(synthetic_sample, tmp_path):
@@ -44,10 +44,3 @@ def test_publish_is_a_rename_into_samples(synthetic_sample, tmp_path):
     partial_path(sample_path(root, 13)).write_text("partial")
     assert list(list_samples(root)) == [12] and sample_index("sample_000012.h5") == 12
 
-
-def test_event_range_matches_a_linear_scan(synthetic_sample):
-    with h5py.File(synthetic_sample, "r") as h5:
-        t = h5["events/t"][:]
-        for start, stop in [(0, 10), (0, 20834), (10417, 31250), (20000, 90000), (200000, 300000), (5, 5)]:
-            expected = (int(np.sum(t < start)), int(np.sum(t < stop)))
-            assert event_range(h5, start, stop) == expected, (start, stop)

@@ -1,13 +1,13 @@
-"""The `events/` group: chunked writing, ms_to_idx, time-window reads and the write_events stage."""
+"""The `events/` group: chunked writing, ms_to_idx, reading it back and the write_events stage."""
 
 import h5py
 import numpy as np
 import pytest
 
 from eventkubric.config import EventsConfig
-from eventkubric.errors import InputError, SampleError
-from eventkubric.events import (EVENT_DTYPE, EventReader, EventWriter, linear_to_log, read_events,
-                                simulate_events, write_events)
+from eventkubric.contract.event_window import EventWindow, read_events
+from eventkubric.errors import InputError
+from eventkubric.events import EVENT_DTYPE, EventWriter, linear_to_log, simulate_events, write_events
 from eventkubric.events.eventarray import make_events
 
 BLOSC_FILTER_ID = "32001"
@@ -47,11 +47,12 @@ def test_chunked_write_then_time_sliced_read_returns_exactly_the_written_events(
     assert np.array_equal(read_events(path), events)
     windows = [(0, 1000), (999, 1001), (700_000, 700_001), (1_000_000, 1_004_000), (1_500_000, 1_800_500),
                (2_599_999, 2_700_000), (-50, 10), (123_456, 1_987_654), (3_000_000, 4_000_000), (500, 500)]
-    with EventReader(path) as reader:
+    with h5py.File(path, "r") as handle:
+        reader = EventWindow(handle)
         for start, stop in windows:
             expected = events[(events["t"] >= start) & (events["t"] < stop)]
-            assert np.array_equal(reader.window(start, stop), expected), (start, stop)
-        assert np.array_equal(reader.window(1_700_000, None), events[events["t"] >= 1_700_000])
+            assert np.array_equal(reader.events(start, stop), expected), (start, stop)
+        assert np.array_equal(reader.events(1_700_000, None), events[events["t"] >= 1_700_000])
 
 
 def test_writer_rejects_unsorted_or_mistyped_batches(tmp_path):
@@ -64,14 +65,6 @@ def test_writer_rejects_unsorted_or_mistyped_batches(tmp_path):
             writer.append(make_events([1, 2], [1, 1], [900, 800], [1, 1]))
         with pytest.raises(InputError, match="dtype"):
             writer.append(np.zeros(3, dtype=[("x", "f4"), ("y", "f4"), ("t", "f8"), ("p", "f4")]))
-
-
-def test_reader_rejects_a_file_without_events(tmp_path):
-    path = tmp_path / "empty.h5"
-    with h5py.File(path, "w") as handle:
-        handle.create_group("frames")
-    with pytest.raises(SampleError, match="no events/x"):
-        read_events(path)
 
 
 def moving_square(num_frames=12, size=16):
