@@ -18,12 +18,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from eventkubric.contract.etap_time import (ETAP_DURATION_S, ETAP_FRAMES, RASTER_OFFSET, exported_event_ns,
+                                            time_scale)
 from eventkubric.contract.event_window import EventWindow
 from eventkubric.data import sampling
 from eventkubric.data.representations import nested_counts
 from eventkubric.data.sample_file import SampleMeta
-from eventkubric.dataset.etap_export import (ETAP_DURATION_S, ETAP_FRAMES, RASTER_OFFSET, exported_event_ns,
-                                             time_scale)
 from eventkubric.errors import ConfigError
 
 ETAP_START_FRAME = 12

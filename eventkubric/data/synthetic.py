@@ -17,9 +17,9 @@ import eventkubric
 from eventkubric.atomic import atomic_path
 from eventkubric.contract import h5io
 from eventkubric.contract.conventions import EVENT_DTYPE, frame_timestamps
-from eventkubric.contract.schema import (CAMERA_K, CAMERA_POSES, FORMAT_VERSION, FRAME_TIMESTAMPS, OBJECT_ASSET_ID,
-                                         OBJECT_IS_DYNAMIC, OBJECT_POSES, OBJECT_SCALE, TRACK_POINTS, TRACK_QUERIES,
-                                         TRACK_SEGMENT, TRACK_VISIBLE, TRACKS)
+from eventkubric.contract.schema import (CAMERA_K, CAMERA_POSES, FORMAT_VERSION, FRAME_TIMESTAMPS,
+                                         OBJECT_ASSET_ID, OBJECT_IS_DYNAMIC, OBJECT_POSES, OBJECT_SCALE,
+                                         TRACK_POINTS, TRACK_QUERIES, TRACK_SEGMENT, TRACK_VISIBLE, TRACKS)
 from eventkubric.events import EventWriter
 
 

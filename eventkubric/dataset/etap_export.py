@@ -19,30 +19,20 @@ import h5py
 import numpy as np
 
 from eventkubric.atomic import partial_path, remove_stale_partials
+from eventkubric.contract.etap_time import (ETAP_DURATION_S, ETAP_FRAMES, RASTER_OFFSET, exported_event_ns,
+                                            time_scale)
 from eventkubric.contract.sample_file import open_sample
-from eventkubric.contract.schema import (BACKWARD_FLOW, DEPTH, EVENT_FIELDS, EVENT_T, FORWARD_FLOW, FRAMES, NORMALS,
-                                         OBJECT_COORDINATES, RGB, SEGMENTATION, TRACK_POINTS, TRACK_VISIBLE)
+from eventkubric.contract.schema import (BACKWARD_FLOW, DEPTH, EVENT_FIELDS, EVENT_T, FORWARD_FLOW, FRAMES,
+                                         NORMALS, OBJECT_COORDINATES, RGB, SEGMENTATION, TRACK_POINTS,
+                                         TRACK_VISIBLE)
 from eventkubric.dataset.manifest import SPLITS, read_split
 from eventkubric.dataset.sample import SAMPLES_DIR, write_json_atomic
 from eventkubric.errors import DatasetError
 
-ETAP_FRAMES = 96
-ETAP_DURATION_S = 2.0
 ETAP_MIN_TRACKS = 500  # its evaluation config's traj_per_sample; samples with P <= this are skipped
-RASTER_OFFSET = 0.5
 ANNOTATION_NAMES = {DEPTH.name: "depth", SEGMENTATION.name: "segmentation", NORMALS.name: "normal",
                     OBJECT_COORDINATES.name: "object_coordinates", FORWARD_FLOW.name: "forward_flow",
                     BACKWARD_FLOW.name: "backward_flow"}  # ours -> ETAP's names
-
-
-def time_scale(fps: float, map_time: bool) -> float:
-    """Factor from our time base (frame k at k/fps s) to ETAP's (frame k at k*2.0/95 s)."""
-    return ETAP_DURATION_S / (ETAP_FRAMES - 1) * fps if map_time else 1.0
-
-
-def exported_event_ns(t_us: np.ndarray, scale: float) -> np.ndarray:
-    """Event times as the export writes them: int64 ns on ETAP's time base (`scale` from time_scale)."""
-    return np.round(np.asarray(t_us).astype(np.float64) * 1000.0 * scale).astype(np.int64)
 
 
 def write_annotations(h5: h5py.File, folder: Path) -> int:
