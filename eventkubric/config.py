@@ -17,6 +17,7 @@ from eventkubric.config_loader import (check_choice, check_non_negative, check_p
                                        merge_into, nested_override, read_toml)
 from eventkubric.devices import DEVICES
 from eventkubric.errors import ConfigError
+from eventkubric.runtime import Runtime, split_runtime
 
 PRESET_DIR = Path(__file__).resolve().parent.parent / "pipelines"
 
@@ -44,7 +45,6 @@ class RenderConfig:
     samples: int = 64
     denoise: bool = True
     device: str = "auto"  # auto | cpu | cuda (eventkubric.devices)
-    threads: int = 0  # 0: all cores given to this worker
     # Cycles' cost levers of the beauty render (docs/render.md has what each buys and costs)
     adaptive_threshold: float = 0.0  # noise level at which a pixel stops sampling; 0: adaptive sampling off
     adaptive_min_samples: int = 0  # samples before the adaptive test; 0: Cycles' automatic choice
@@ -66,8 +66,6 @@ class RenderConfig:
                            "diffuse_bounces", "glossy_bounces", "transmission_bounces", "transparent_bounces")
         check_choice(f"{key}.denoise_prefilter", self.denoise_prefilter, DENOISE_PREFILTERS)
         check_choice(f"{key}.denoise_quality", self.denoise_quality, DENOISE_QUALITIES)
-        if self.threads < 0:
-            fail(f"{key}.threads", "must be >= 0 (0 uses every core)")
 
 
 @dataclass
@@ -304,6 +302,7 @@ class Config:
                 value.check(f.name)
 
     def to_dict(self) -> dict[str, Any]:
+        """Every setting that can change a sample's bytes (runtime settings live in `Runtime`)."""
         return dataclasses.asdict(self)
 
     def to_json(self) -> str:
@@ -322,27 +321,46 @@ def preset_path(name: str) -> Path:
     return path
 
 
-def load_config(preset: str | None = None, config_file: str | Path | None = None,
-                overrides: list[str] | tuple[str, ...] = ()) -> Config:
-    """Defaults, then a preset or a file (not both), then `--set` overrides; validated at the end."""
+def _apply(cfg: Config, runtime: Runtime, data: dict[str, Any]) -> None:
+    config_part, runtime_part = split_runtime(data)
+    merge_into(cfg, config_part)
+    merge_into(runtime, runtime_part)
+
+
+def load_settings(preset: str | None = None, config_file: str | Path | None = None,
+                  overrides: list[str] | tuple[str, ...] = ()) -> tuple[Config, Runtime]:
+    """Defaults, then a preset or a file (not both), then `--set` overrides, each split into the dataset's
+    Config and the run's Runtime; both validated at the end."""
     if preset is not None and config_file is not None:
         raise ConfigError("give either --preset or --config, not both")
-    cfg = Config()
-    if preset is not None or config_file is None:
-        source = preset_path(preset or "eventkubric")
-        cfg.name = source.stem
-    else:
-        source = Path(config_file)
-        cfg.name = source.stem
-    merge_into(cfg, read_toml(source))
+    cfg, runtime = Config(), Runtime()
+    source = preset_path(preset or "eventkubric") if preset is not None or config_file is None else Path(config_file)
+    cfg.name = source.stem
+    _apply(cfg, runtime, read_toml(source))
     for text in overrides:
-        merge_into(cfg, nested_override(text))
+        _apply(cfg, runtime, nested_override(text))
     cfg.check()
-    return cfg
+    runtime.check()
+    return cfg, runtime
+
+
+def load_config(preset: str | None = None, config_file: str | Path | None = None,
+                overrides: list[str] | tuple[str, ...] = ()) -> Config:
+    """The dataset's Config of `load_settings` (runtime keys are checked, and left to the run)."""
+    return load_settings(preset, config_file, overrides)[0]
+
+
+def settings_from_dict(data: dict[str, Any]) -> tuple[Config, Runtime]:
+    """Config and Runtime from the settings a sample records in its `config` attr (`with_runtime`)."""
+    cfg, runtime = Config(), Runtime()
+    _apply(cfg, runtime, data)
+    cfg.check()
+    runtime.check()
+    return cfg, runtime
 
 
 def config_from_dict(data: dict[str, Any]) -> Config:
-    """Rebuild a Config from `Config.to_dict()` output (e.g. the JSON stored in a sample's attrs)."""
+    """Rebuild a Config from `Config.to_dict()` output."""
     cfg = Config()
     merge_into(cfg, data)
     cfg.check()
@@ -360,9 +378,9 @@ def add_config_arguments(parser: argparse.ArgumentParser, default_preset: str | 
     parser.set_defaults(default_preset=default_preset)
 
 
-def config_from_args(args: argparse.Namespace) -> Config:
+def settings_from_args(args: argparse.Namespace) -> tuple[Config, Runtime]:
     preset = args.preset
     if preset is None and args.config is None:
         preset = getattr(args, "default_preset", None)
-    return load_config(preset=preset, config_file=args.config, overrides=args.overrides)
+    return load_settings(preset=preset, config_file=args.config, overrides=args.overrides)
 

@@ -21,12 +21,13 @@ from pathlib import Path
 
 from eventkubric.atomic import remove_stale_partials
 from eventkubric.backends import import_ray, run_pool, run_ray
-from eventkubric.config import Config, add_config_arguments, config_from_args
+from eventkubric.config import Config, add_config_arguments, settings_from_args
 from eventkubric.dataset.manifest import identity, read_manifest, split_of, write_manifest
 from eventkubric.dataset.sample import (DAMAGED_DIR, FAILED_DIR, LOG_FILE, MANIFEST, SAMPLES_DIR, SPLITS_DIR,
                                         STAGE_LOG, WORK_DIR, list_samples, sample_name, sample_path)
 from eventkubric.errors import ConfigError, DatasetError, EventKubricError
 from eventkubric.pipeline_task import SampleJob, SampleOutcome
+from eventkubric.runtime import Runtime
 
 OWN_ENTRIES = (SAMPLES_DIR, WORK_DIR, FAILED_DIR, DAMAGED_DIR, SPLITS_DIR, MANIFEST, LOG_FILE, STAGE_LOG)
 log = logging.getLogger("eventkubric.gen")
@@ -38,6 +39,7 @@ class Plan:
 
     root: Path
     cfg: Config
+    runtime: Runtime
     num_samples: int
     indices: list[int]
     workers: int
@@ -126,7 +128,7 @@ def make_plan(args: argparse.Namespace) -> Plan:
         raise DatasetError(f"--num-samples must be >= 1, got {args.num_samples}")
     if args.workers <= 0:
         raise DatasetError(f"--workers must be >= 1, got {args.workers}")
-    cfg = config_from_args(args)
+    cfg, runtime = settings_from_args(args)
     if args.seed is not None:
         if args.seed < 0:
             raise ConfigError(f"--seed must be >= 0, got {args.seed}")
@@ -138,8 +140,8 @@ def make_plan(args: argparse.Namespace) -> Plan:
     check_writable(root)
     check_existing(root, cfg, args.num_samples, args.overwrite)
     cores = len(os.sched_getaffinity(0))
-    threads = cfg.render.threads or max(1, cores // args.workers)
-    return Plan(root, cfg, args.num_samples, indices, args.workers, threads, args.backend, args.ray_address,
+    threads = runtime.render.threads or max(1, cores // args.workers)
+    return Plan(root, cfg, runtime, args.num_samples, indices, args.workers, threads, args.backend, args.ray_address,
                 args.overwrite, args.progress)
 
 
@@ -219,8 +221,7 @@ def generate(plan: Plan) -> int:
     existing = list_samples(plan.root)
     todo = [i for i in plan.indices if i not in existing]
     assignment = split_of(plan.num_samples, plan.cfg.dataset.seed, plan.cfg.dataset.split_fractions)
-    config = plan.cfg.to_dict()
-    jobs = [SampleJob(str(plan.root), i, config, assignment[i], plan.threads) for i in todo]
+    jobs = [SampleJob(str(plan.root), i, plan.cfg, plan.runtime, assignment[i], plan.threads) for i in todo]
     log.info("start: %d of %d samples to make (%s, seed %d, backend %s, %d workers x %d threads)", len(todo),
              len(plan.indices), plan.cfg.name, plan.cfg.dataset.seed, plan.backend, plan.workers, plan.threads)
     progress = Progress(plan, len(plan.indices) - len(todo))

@@ -21,8 +21,8 @@ import h5py
 
 from eventkubric.config import load_config
 from eventkubric.dataset import h5io  # noqa: F401  (Blosc filter)
+from eventkubric.stages import STAGES
 
-STAGES = ("scene", "simulate", "render", "upsample", "events", "tracks", "pack")
 POST_RENDER = ("upsample", "events", "tracks", "pack")
 PAPER_SAMPLES = 10_000
 

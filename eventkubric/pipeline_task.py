@@ -1,4 +1,5 @@
-"""One sample through stages 1-7: the task every backend (serial, process pool, Ray) runs unchanged.
+"""One sample through the stage chain (`eventkubric.stages`): the task every backend (serial, process
+pool, Ray) runs unchanged.
 
 The task is idempotent and safe to kill at any moment: it works in `DATASET/work/sample_XXXXXX/` under an
 exclusive lock, cleans what a killed predecessor left there, and publishes the finished file with one
@@ -17,21 +18,19 @@ import traceback
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Iterator
 
 import h5py
 import numpy as np
 
-from eventkubric import __version__, crash
-from eventkubric.config import ANNOTATIONS, Config, config_from_dict
+from eventkubric.config import Config
 from eventkubric.dataset.digest import content_digests
-from eventkubric.dataset.h5io import FORMAT_VERSION
 from eventkubric.dataset.manifest import failure_path
-from eventkubric.dataset.sample import (STAGE_LOG, WORK_DIR, pack, publish, sample_name, sample_path,
-                                        write_json_atomic)
+from eventkubric.dataset.sample import STAGE_LOG, WORK_DIR, publish, sample_name, sample_path, write_json_atomic
 from eventkubric.errors import EventKubricError, RenderError, SampleError, SimulationError
 from eventkubric.native_output import native_output_to
-from eventkubric.seeding import stage_rng
+from eventkubric.runtime import Runtime, with_runtime
+from eventkubric.stages import SampleKey, StageClock, run_chain, scene_to_render, upsample_to_pack
 
 # Errors that belong to one seed (a scene that cannot be placed, a crashed render): worth another seed.
 # Any other EventKubricError (config, assets, weights, contract) is the user's to fix and stops the run.
@@ -44,9 +43,10 @@ class SampleJob:
 
     root: str
     index: int
-    config: dict[str, Any]  # the dataset's config (Config.to_dict()), stored in the sample's attrs
+    config: Config  # the dataset's config
+    runtime: Runtime  # the run's settings as the user gave them, recorded beside the config in the attrs
     split: str
-    threads: int  # CPU threads this task may use (renderer, torch)
+    threads: int  # CPU threads this task may use (renderer, torch): runtime.render.threads resolved
     first_attempt: int = 0  # the attempt (so the seed) to start at: > 0 to remake a sample of a later seed
     crashes: int = 0  # how many child processes died on this sample so far (each costs one retry)
     errors: tuple[str, ...] = ()  # what those crashes were, for the failure record
@@ -83,99 +83,28 @@ def sample_lock(root: Path, index: int) -> Iterator[None]:
             fcntl.flock(handle, fcntl.LOCK_UN)
 
 
-class TimedIterator:
-    """Wraps the upsampler's generator to measure the time spent producing frames, so the interleaved
-    upsample and event stages can be timed apart."""
-
-    def __init__(self, iterator: Iterator[Any]):
-        self.iterator, self.seconds = iterator, 0.0
-
-    def __iter__(self) -> "TimedIterator":
-        return self
-
-    def __next__(self) -> Any:
-        start = time.perf_counter()
-        crash.mark_stage("upsample")
-        try:
-            return next(self.iterator)
-        finally:
-            self.seconds += time.perf_counter() - start
-            crash.mark_stage("events")
-
-
-class StageClock:
-    """Wall seconds per stage, and the stage this process is in, named if the process crashes there."""
-
-    def __init__(self) -> None:
-        self.timings: dict[str, float] = {}
-        self._last, self._current = time.perf_counter(), ""
-
-    def enter(self, stage: str) -> None:
-        """Charge the time since the last call to the stage that just ended; `stage` ('' for none) begins."""
-        now = time.perf_counter()
-        if self._current:
-            self.timings[self._current] = self.timings.get(self._current, 0.0) + now - self._last
-        self._last, self._current = now, stage
-        if stage:
-            crash.mark_stage(stage)
-
-
 def _set_threads(threads: int) -> None:
     if "torch" in sys.modules:
         sys.modules["torch"].set_num_threads(threads)
 
 
-def build_sample(cfg: Config, dataset_cfg: dict[str, Any], index: int, seed: int, attempt: int, split: str,
-                 work: Path) -> tuple[Path, dict[str, float]]:
-    """Run stages 1-7 for one seed into `work/`; returns the packed file (not yet published) and timings."""
-    from eventkubric.render import render_sample
-    from eventkubric.scene import sample_scene, simulate
-
-    _set_threads(cfg.render.threads)
+def build_sample(job: SampleJob, seed: int, attempt: int, work: Path) -> tuple[Path, dict[str, float]]:
+    """Run the whole stage chain for one seed into `work/`; returns the packed file (not yet published)
+    and the stage timings."""
+    cfg, key = job.config, SampleKey(seed, job.index)
+    _set_threads(job.threads)
     clock = StageClock()
-    clock.enter("scene")
-    spec = sample_scene(cfg, seed, index)
-    clock.enter("simulate")
-    trajectories = simulate(spec, cfg)
-    clock.enter("render")
     packed = work / "packed.h5"
+    settings = json.dumps(with_runtime(cfg.to_dict(), job.runtime), sort_keys=True)
     with h5py.File(work / "work.h5", "w") as h5:
-        render_sample(spec, trajectories, cfg, h5)
-        attrs = {"index": index, "seed": seed, "dataset_seed": cfg.dataset.seed, "attempt": attempt,
-                 "split": split, "config": json.dumps(dataset_cfg, sort_keys=True)}
-        upsample_seconds = finish_sample(h5, cfg, attrs, packed, clock)
-    timings = dict(clock.timings, upsample=upsample_seconds,
-                   events=clock.timings["events"] - upsample_seconds)
+        attrs = {"index": job.index, "seed": seed, "dataset_seed": cfg.dataset.seed, "attempt": attempt,
+                 "split": job.split, "config": settings}
+        stages = [*scene_to_render(h5, job.threads), *upsample_to_pack(h5, packed, attrs, clock)]
+        run_chain(stages, key, cfg, key, clock)
     with h5py.File(packed, "r+") as out:
-        out.attrs["timings"] = json.dumps(timings, sort_keys=True)
+        out.attrs["timings"] = json.dumps(clock.timings, sort_keys=True)
         out.attrs["content_sha256"] = json.dumps(content_digests(out), sort_keys=True)
-    return packed, timings
-
-
-def finish_sample(h5: h5py.File, cfg: Config, attrs: dict[str, Any], packed: Path, clock: StageClock) -> float:
-    """Stages 4-7 on a file that holds the rendered frames: upsample and events (interleaved), tracks,
-    pack into `packed`. `attrs` holds index, seed and the rest of the sample's own attributes. `clock`
-    enters each stage; returns the seconds spent upsampling (included in clock's 'events')."""
-    from eventkubric.events import sample_thresholds, write_events
-    from eventkubric.tracks import compute_tracks, write_tracks
-    from eventkubric.upsample import upsample_frames
-
-    seed, index = attrs["seed"], attrs["index"]
-    clock.enter("events")
-    events_rng = stage_rng(seed, index, "events")
-    c_pos, c_neg = sample_thresholds(events_rng, cfg.events)
-    frames = TimedIterator(upsample_frames(h5["frames"], cfg))
-    num_events = write_events(frames, h5, cfg.events, c_pos, c_neg, events_rng)
-    clock.enter("tracks")
-    write_tracks(h5, compute_tracks(h5, cfg.tracks, stage_rng(seed, index, "tracks")),
-                 cfg.output.compression_level)
-    clock.enter("pack")
-    drop = [f"frames/{name}" for name in ANNOTATIONS if name not in cfg.output.annotations]
-    pack(h5, packed, drop, {"format_version": FORMAT_VERSION, "eventkubric_version": __version__, **attrs,
-                            "num_events": int(num_events), "contrast_threshold_pos": float(c_pos),
-                            "contrast_threshold_neg": float(c_neg)})
-    clock.enter("")
-    return frames.seconds
+    return packed, clock.timings
 
 
 def describe_error(exc: BaseException) -> str:
@@ -190,8 +119,7 @@ def generate_sample(job: SampleJob) -> SampleOutcome:
     """Make sure sample `job.index` exists under its final name; never raises for per-sample failures."""
     root = Path(job.root)
     started = time.perf_counter()
-    cfg = config_from_dict(job.config)
-    cfg.render.threads = job.threads
+    cfg = job.config
     max_retries = cfg.dataset.max_retries
     outcome = SampleOutcome(job.index, "failed", attempts=len(job.errors))  # crashes were logged already
     work = root / WORK_DIR / sample_name(job.index)
@@ -206,8 +134,7 @@ def generate_sample(job: SampleJob) -> SampleOutcome:
             outcome.attempts += 1
             try:
                 with native_output_to(root / STAGE_LOG):  # what stages print from C (Blender's lines)
-                    packed, outcome.timings = build_sample(cfg, job.config, job.index, seed, attempt,
-                                                           job.split, work)
+                    packed, outcome.timings = build_sample(job, seed, attempt, work)
             except RETRYABLE as exc:
                 outcome.errors.append(f"attempt {attempt} (seed {seed}): {describe_error(exc)}")
                 continue

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from eventkubric.backends import run_pool
-from eventkubric.config import config_from_dict
+from eventkubric.config import settings_from_dict
 from eventkubric.dataset.checks import SampleReport
 from eventkubric.dataset.manifest import read_manifest, split_of
 from eventkubric.dataset.sample import DAMAGED_DIR, MANIFEST, open_sample, sample_index, sample_path
@@ -50,8 +50,8 @@ def attempt_of(seed: int | None, dataset_seed: int, index: int, max_retries: int
 
 
 def dataset_config(manifest: dict[str, Any], healthy: list[SampleReport]) -> dict[str, Any]:
-    """The config dict gen stored in its samples: a healthy sample's attrs, else rebuilt from the manifest
-    (which leaves out the config's name and render.threads, neither of which changes a sample)."""
+    """The settings gen stored in its samples: a healthy sample's attrs, else rebuilt from the manifest
+    (which leaves out the config's name and the runtime settings, none of which changes a sample)."""
     for report in healthy:
         config = readable_attrs(report.path).get("config")
         if config:
@@ -72,10 +72,10 @@ def repair(root: Path, reports: list[SampleReport]) -> int:
         print("repair: nothing to repair")
         return 0
     base = dataset_config(manifest, [r for r in reports if r.ok])
-    cfg = config_from_dict(base)
+    cfg, runtime = settings_from_dict(base)
     num_samples = int(manifest["num_samples"])
     assignment = split_of(num_samples, cfg.dataset.seed, cfg.dataset.split_fractions)
-    threads = cfg.render.threads or len(os.sched_getaffinity(0))
+    threads = runtime.render.threads or len(os.sched_getaffinity(0))
     (root / DAMAGED_DIR).mkdir(exist_ok=True)
     jobs, expected = [], {}
     for report in damaged:
@@ -85,7 +85,8 @@ def repair(root: Path, reports: list[SampleReport]) -> int:
             entry.get("seed"), cfg.dataset.seed, index, cfg.dataset.max_retries)
         expected[index] = entry.get("content_sha256") or attrs.get("content_sha256") or {}
         os.replace(report.path, root / DAMAGED_DIR / report.path.name)
-        jobs.append(SampleJob(str(root), index, attrs.get("config", base), assignment[index], threads,
+        job_cfg, job_runtime = settings_from_dict(attrs["config"]) if "config" in attrs else (cfg, runtime)
+        jobs.append(SampleJob(str(root), index, job_cfg, job_runtime, assignment[index], threads,
                               first_attempt=attempt))
     outcomes: dict[int, SampleOutcome] = {}
     run_pool(jobs, 1, threads, cfg.dataset.max_retries, lambda o: outcomes.setdefault(o.index, o))

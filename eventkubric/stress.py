@@ -65,7 +65,8 @@ def loop(variant: str, rounds: int, preset: str) -> None:
         torch.ones(64, 64) @ torch.ones(64, 64)  # start torch's OpenMP pool before Blender exists
     from eventkubric.config import load_config
     from eventkubric.config_loader import merge_into
-    from eventkubric.pipeline_task import build_sample
+    from eventkubric.pipeline_task import SampleJob, build_sample
+    from eventkubric.runtime import Runtime
 
     cfg = load_config(preset)
     for key, value in OVERRIDES.get(variant, {}).items():
@@ -74,11 +75,11 @@ def loop(variant: str, rounds: int, preset: str) -> None:
     cfg.check()
     with tempfile.TemporaryDirectory(prefix="eventkubric-stress-") as tmp:
         for k in range(rounds):
-            cfg.render.threads = 1 + k % 2 if variant == "threads_change" else 2
+            threads = 1 + k % 2 if variant == "threads_change" else 2
             work = Path(tmp) / f"round{k}"
             work.mkdir()
             start = time.perf_counter()
-            build_sample(cfg, cfg.to_dict(), k, k, 0, "train", work)
+            build_sample(SampleJob(tmp, k, cfg, Runtime(), "train", threads), k, 0, work)
             print(json.dumps({"round": k, "seconds": round(time.perf_counter() - start, 2),
                               "openmp": openmp_runtimes()}), flush=True)
 

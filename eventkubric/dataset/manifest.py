@@ -45,11 +45,10 @@ def split_of(num_samples: int, seed: int, fractions: tuple[float, float, float])
 
 
 def identity(cfg: Config, num_samples: int) -> dict[str, Any]:
-    """What makes two runs the same dataset: the config and N (the config's source name and the renderer's
-    thread count aside: neither changes a sample)."""
+    """What makes two runs the same dataset: the config and N (the config's source name aside: it changes
+    no sample)."""
     config = cfg.to_dict()
     config.pop("name", None)
-    config["render"].pop("threads", None)
     return {"config": config, "num_samples": num_samples}
 
 

@@ -15,7 +15,7 @@ from typing import Any
 import h5py
 import numpy as np
 
-from eventkubric.config import load_config
+from eventkubric.config import load_settings
 from eventkubric.gpubench.kernels import psnr_db
 from eventkubric.gpubench.runner import Skip, Target, has_bpy
 
@@ -35,9 +35,8 @@ def agreement(a: np.ndarray, b: np.ndarray, rtol: float, atol: float) -> float:
 def _render(device: str, preset: str, path: Path) -> dict[str, Any]:
     from eventkubric.render.command import render_scene_file
 
-    cfg = load_config(preset, overrides=["render.num_frames=2",
-                                         f"render.device={device}"])
-    _, timings = render_scene_file(cfg, cfg.dataset.seed, path)
+    cfg, runtime = load_settings(preset, overrides=["render.num_frames=2", f"render.device={device}"])
+    _, timings = render_scene_file(cfg, runtime, cfg.dataset.seed, path)
     return timings
 
 

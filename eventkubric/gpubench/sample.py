@@ -17,10 +17,10 @@ from typing import Any
 
 import h5py
 
-from eventkubric.config import config_from_dict, load_config
+from eventkubric.config import load_config, load_settings, settings_from_dict
 from eventkubric.dataset.checks import check_sample
 from eventkubric.gpubench.runner import Skip, Target, has_bpy
-from eventkubric.pipeline_task import StageClock, finish_sample
+from eventkubric.stages import SampleKey, StageClock, run_chain, upsample_to_pack
 
 # (preset, frames, Cycles samples): a few frames are enough to time the per-interval stages
 KEYFRAMES = {False: ("eventkubric", 5, 16), True: ("smoke", 3, None)}
@@ -34,9 +34,9 @@ def make_keyframes(path: str | Path, quick: bool = False) -> dict[str, Any]:
     preset, frames, samples = KEYFRAMES[quick]
     overrides = [f"render.num_frames={frames}"]
     overrides += [f"render.samples={samples}"] if samples else []
-    cfg = load_config(preset, overrides=overrides)
+    cfg, runtime = load_settings(preset, overrides=overrides)
     path = Path(path)
-    _, timings = render_scene_file(cfg, cfg.dataset.seed, path)
+    _, timings = render_scene_file(cfg, runtime, cfg.dataset.seed, path)
     return {"keyframes": str(path), "preset": preset, "frames": frames, "width": cfg.render.width,
             "height": cfg.render.height, "megabytes": round(path.stat().st_size / 1e6, 1),
             "render_seconds_per_frame": round(timings["seconds_per_frame"], 2),
@@ -64,14 +64,15 @@ def sample_check(target: Target) -> tuple[dict[str, Any], list[str]]:
         clock.enter("copy")
         with h5py.File(work, "r+") as h5:
             stored = json.loads(h5.attrs["config"])
-            cfg = config_from_dict(stored)
+            cfg, _ = settings_from_dict(stored)
             cfg.upsample.device = cfg.events.device = target.device.type
-            attrs = {"index": 0, "seed": int(h5.attrs["seed"]), "dataset_seed": cfg.dataset.seed, "attempt": 0,
+            key = SampleKey(int(h5.attrs["seed"]), 0)
+            attrs = {"index": 0, "seed": key.seed, "dataset_seed": cfg.dataset.seed, "attempt": 0,
                      "split": "train", "config": json.dumps(stored, sort_keys=True)}
-            upsample_s = finish_sample(h5, cfg, attrs, packed, clock)
+            run_chain(upsample_to_pack(h5, packed, attrs, clock), h5["frames"], cfg, key, clock)
         report = check_sample(packed)
         megabytes = packed.stat().st_size / 1e6
-    seconds = dict(clock.timings, upsample=upsample_s, events=clock.timings["events"] - upsample_s)
+    seconds = dict(clock.timings)
     seconds.pop("copy")
     frames, full = cfg.render.num_frames, load_config(KEYFRAMES[False][0]).render.num_frames
     per_interval = (seconds["upsample"] + seconds["events"]) / (frames - 1)

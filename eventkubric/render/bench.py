@@ -22,8 +22,10 @@ from unittest import mock
 import h5py
 import numpy as np
 
-from eventkubric.config import Config, load_config
+from eventkubric.config import Config, load_settings
 from eventkubric.render.levers import BASELINE, LEVERS, QUICK_LEVERS, Lever
+from eventkubric.runtime import Runtime
+from eventkubric.stages import EventsInMemory, Render, SampleKey, Scene, Simulate, Simulated, Upsample, run_chain
 
 REFERENCE_SAMPLES = 256
 TARGETS = {"psnr_db": 40.0, "count_ratio": (0.97, 1.03), "pixel_correlation": 0.99}
@@ -62,22 +64,20 @@ def _tweaked(tweak: Callable | None):
         yield
 
 
-def _clip_events(frames: h5py.Group, cfg: Config, seed: int) -> np.ndarray:
-    from eventkubric.upsample.fidelity_bench import stream_events
-    from eventkubric.upsample.stream import upsample_frames
-
-    return stream_events(upsample_frames(frames, cfg), cfg, seed)[0]
+def _clip_events(frames: h5py.Group, cfg: Config, key: SampleKey) -> np.ndarray:
+    return run_chain([Upsample(), EventsInMemory()], frames, cfg, key)[0]
 
 
-def _render(spec, traj, cfg: Config, lever: Lever, path: Path) -> float:
+def _render(scene: Simulated, settings: tuple[Config, Runtime], lever: Lever, path: Path, key: SampleKey) -> float:
     """Steady-state CPU seconds per frame of one render of the scene into a scratch sample file."""
-    from eventkubric.render import render_sample
-
+    cfg, runtime = settings
     with _tweaked(lever.tweak), h5py.File(path, "w") as h5file:
-        return render_sample(spec, traj, cfg, h5file, annotations=lever.annotations)["steady_cpu_s_per_frame"]
+        render = Render(h5file, runtime.render.threads, annotations=lever.annotations)
+        run_chain([render], scene, cfg, key)
+    return render.timings["steady_cpu_s_per_frame"]
 
 
-def _scores(path: Path, reference: dict, cfg: Config, seed: int) -> dict:
+def _scores(path: Path, reference: dict, cfg: Config, key: SampleKey) -> dict:
     from eventkubric.upsample.fidelity import event_fidelity
     from eventkubric.upsample.stream import read_timestamps
 
@@ -86,7 +86,7 @@ def _scores(path: Path, reference: dict, cfg: Config, seed: int) -> dict:
         rgb = frames["rgb"][:]
         out = {"psnr_db": psnr(rgb, reference["rgb"])}
         if frames["forward_flow"][0].any():  # a beauty-only render has no flow to upsample with
-            scores = event_fidelity(_clip_events(frames, cfg, seed), reference["events"],
+            scores = event_fidelity(_clip_events(frames, cfg, key), reference["events"],
                                     read_timestamps(frames), *rgb.shape[1:3])
             out["count_ratio"] = scores["count_ratio"]
             out["pixel_correlation"] = min(scores["pixel_correlation_pos"], scores["pixel_correlation_neg"])
@@ -96,32 +96,32 @@ def _scores(path: Path, reference: dict, cfg: Config, seed: int) -> dict:
 def run_levers(size: int = 256, frames: int = 2, seed: int = 4, levers: tuple[Lever, ...] = LEVERS,
                preset: str = "eventkubric") -> dict:
     """Speed-up and fidelity of each lever against the baseline, as a JSON-able dict."""
-    from eventkubric.scene import sample_scene, simulate
-
     shape = [f"render.width={size}", f"render.height={size}", f"render.num_frames={frames}"]
-    baseline_cfg = load_config(preset, overrides=[*shape, *BASELINE])
-    spec = sample_scene(baseline_cfg, seed, 0)
-    traj = simulate(spec, baseline_cfg)
+    baseline = load_settings(preset, overrides=[*shape, *BASELINE])
+    baseline_cfg, key = baseline[0], SampleKey(seed, 0)
+    scene = run_chain([Scene(), Simulate()], key, baseline_cfg, key)
     result = {"preset": preset, "baseline_overrides": list(BASELINE), "size": size, "frames": frames,
-              "seed": seed, "objects": len(spec.objects), "reference_samples": REFERENCE_SAMPLES,
+              "seed": seed, "objects": len(scene.spec.objects), "reference_samples": REFERENCE_SAMPLES,
               "targets": TARGETS}
     with tempfile.TemporaryDirectory(prefix="eventkubric_bench_render_") as tmp:
         folder = Path(tmp)
-        ref_cfg = load_config(preset, overrides=[*shape, *BASELINE, f"render.samples={REFERENCE_SAMPLES}"])
-        result["reference_cpu_s_per_frame"] = _render(spec, traj, ref_cfg, Lever("reference"), folder / "ref.h5")
+        reference_settings = load_settings(preset, overrides=[*shape, *BASELINE,
+                                                              f"render.samples={REFERENCE_SAMPLES}"])
+        result["reference_cpu_s_per_frame"] = _render(scene, reference_settings, Lever("reference"),
+                                                      folder / "ref.h5", key)
         with h5py.File(folder / "ref.h5") as h5file:
             reference = {"rgb": h5file["frames/rgb"][:],
-                         "events": _clip_events(h5file["frames"], baseline_cfg, seed)}
-        baseline_cpu = [_render(spec, traj, baseline_cfg, Lever("baseline"), folder / "baseline.h5")]
-        result["baseline"] = _scores(folder / "baseline.h5", reference, baseline_cfg, seed)
+                         "events": _clip_events(h5file["frames"], baseline_cfg, key)}
+        baseline_cpu = [_render(scene, baseline, Lever("baseline"), folder / "baseline.h5", key)]
+        result["baseline"] = _scores(folder / "baseline.h5", reference, baseline_cfg, key)
         variants = {}
         for lever in levers:
-            lever_cfg = load_config(preset, overrides=[*shape, *(BASELINE if lever.on_baseline else ()),
-                                                       *lever.overrides])
-            cpu = _render(spec, traj, lever_cfg, lever, folder / f"{lever.name}.h5")
+            settings = load_settings(preset, overrides=[*shape, *(BASELINE if lever.on_baseline else ()),
+                                                        *lever.overrides])
+            cpu = _render(scene, settings, lever, folder / f"{lever.name}.h5", key)
             variants[lever.name] = {"overrides": list(lever.overrides), "cpu_s_per_frame": cpu,
-                                    **_scores(folder / f"{lever.name}.h5", reference, lever_cfg, seed)}
-        baseline_cpu.append(_render(spec, traj, baseline_cfg, Lever("baseline"), folder / "baseline.h5"))
+                                    **_scores(folder / f"{lever.name}.h5", reference, settings[0], key)}
+        baseline_cpu.append(_render(scene, baseline, Lever("baseline"), folder / "baseline.h5", key))
     result["baseline"].update(cpu_s_per_frame=min(baseline_cpu), meets_targets=meets_targets(result["baseline"]))
     for scores in variants.values():
         scores["speedup"] = min(baseline_cpu) / scores["cpu_s_per_frame"]

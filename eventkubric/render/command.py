@@ -1,4 +1,5 @@
-"""Render one scene through stages 1-3 (scene, simulate, render) into DIR/sample_000000.h5 with PNG previews.
+"""Render one scene through stages 1-3 of the chain (scene, simulate, render) into DIR/sample_000000.h5,
+with PNG previews.
 
 The configuration is parsed and validated before anything touches DIR, so bad input writes nothing; the
 sample file is written under a temporary name and renamed when complete.
@@ -8,13 +9,17 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from eventkubric.atomic import atomic_path
-from eventkubric.config import Config, add_config_arguments, config_from_args
-from eventkubric.crash import mark_stage
+from eventkubric.config import Config, add_config_arguments, settings_from_args
 from eventkubric.errors import ConfigError, DatasetError
+from eventkubric.runtime import Runtime, with_runtime
+from eventkubric.stages import Render, SampleKey, Scene, Simulate, StageClock, run_chain
+
+if TYPE_CHECKING:
+    from eventkubric.scene import SceneSpec
 
 SAMPLE_NAME = "sample_000000.h5"
 
@@ -25,30 +30,24 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=None, help="scene seed (default: dataset.seed of the config)")
 
 
-def render_scene_file(cfg: Config, seed: int, final: Path, preview_dir: Path | None = None) -> tuple:
-    """Scene `seed` (index 0) sampled, simulated and rendered into the file `final` (written atomically),
-    with the config and seed in its attrs; returns the scene spec and the render timings."""
+def render_scene_file(cfg: Config, runtime: Runtime, seed: int, final: Path,
+                      preview_dir: Path | None = None) -> tuple[SceneSpec, dict]:
+    """Scene `seed` (index 0) through stages 1-3 of the chain into the file `final` (written atomically),
+    with the settings and seed in its attrs; returns the scene spec and the render timings."""
     import h5py
 
-    from eventkubric.render import render_sample
-    from eventkubric.scene import sample_scene, simulate
-
-    started = time.perf_counter()
-    mark_stage("scene")
-    spec = sample_scene(cfg, seed, 0)
-    mark_stage("simulate")
-    traj = simulate(spec, cfg)
-    simulated = time.perf_counter() - started
+    key, clock = SampleKey(seed, 0), StageClock()
+    spec = run_chain([Scene()], key, cfg, key, clock)
     with atomic_path(final) as partial, h5py.File(partial, "w") as h5file:
-        h5file.attrs.update({"seed": seed, "index": 0, "config": cfg.to_json()})
-        mark_stage("render")
-        timings = render_sample(spec, traj, cfg, h5file, preview_dir=preview_dir)
-    timings["scene_and_simulate_s"] = simulated
-    return spec, timings
+        h5file.attrs.update({"seed": seed, "index": 0,
+                             "config": json.dumps(with_runtime(cfg.to_dict(), runtime), sort_keys=True)})
+        render = Render(h5file, runtime.render.threads, preview_dir=preview_dir)
+        run_chain([Simulate(), render], spec, cfg, key, clock)
+    return spec, {**render.timings, "scene_and_simulate_s": clock.timings["scene"] + clock.timings["simulate"]}
 
 
 def run(args: argparse.Namespace) -> int:
-    cfg = config_from_args(args)
+    cfg, runtime = settings_from_args(args)
     seed = cfg.dataset.seed if args.seed is None else args.seed
     if seed < 0:
         raise ConfigError(f"--seed must be >= 0, got {seed}")
@@ -58,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
 
     out.mkdir(parents=True, exist_ok=True)
     final = out / SAMPLE_NAME
-    spec, timings = render_scene_file(cfg, seed, final, out / "previews")
+    spec, timings = render_scene_file(cfg, runtime, seed, final, out / "previews")
     print(f"wrote {final} ({spec.num_frames} frames of {spec.camera.width}x{spec.camera.height}, "
           f"{len(spec.objects)} objects, {spec.camera.motion} camera) and previews in {out / 'previews'}")
     print(json.dumps({k: round(v, 3) if isinstance(v, float) else v for k, v in timings.items()}))

@@ -37,16 +37,18 @@ def select_device(scene: bpy.types.Scene, device: str) -> str:
     return "CPU" if backend is None else f"GPU ({backend})"
 
 
-def configure_engine(scene: bpy.types.Scene, cfg: RenderConfig, size: tuple[int, int], seed: int) -> str:
-    """Resolution (width, height), fixed sampling seed, no motion blur, threads, device, EXR output.
+def configure_engine(scene: bpy.types.Scene, cfg: RenderConfig, size: tuple[int, int], seed: int,
+                     threads: int = 0) -> str:
+    """Resolution (width, height), fixed sampling seed, no motion blur, threads (0: Blender's choice),
+    device, EXR output.
 
     Returns the device used, e.g. 'CPU' or 'GPU (OPTIX)'.
     """
     with blender_output_silenced():  # choosing the denoiser and devices probes (missing) CUDA/HIP libraries
-        return _configure(scene, cfg, size, seed)
+        return _configure(scene, cfg, size, seed, threads)
 
 
-def _configure(scene: bpy.types.Scene, cfg: RenderConfig, size: tuple[int, int], seed: int) -> str:
+def _configure(scene: bpy.types.Scene, cfg: RenderConfig, size: tuple[int, int], seed: int, threads: int) -> str:
     scene.render.engine = "CYCLES"
     scene.render.resolution_x, scene.render.resolution_y = size
     scene.render.resolution_percentage = 100
@@ -55,9 +57,9 @@ def _configure(scene: bpy.types.Scene, cfg: RenderConfig, size: tuple[int, int],
     scene.render.use_persistent_data = True
     scene.render.film_transparent = False
     scene.render.use_file_extension = False
-    if cfg.threads > 0:
+    if threads > 0:
         scene.render.threads_mode = "FIXED"
-        scene.render.threads = cfg.threads
+        scene.render.threads = threads
     scene.cycles.seed = seed
     scene.cycles.use_animated_seed = False
     scene.cycles.denoiser = "OPENIMAGEDENOISE"

@@ -25,7 +25,7 @@ def sampling_seed(spec: SceneSpec) -> int:
 
 def render_sample(spec: SceneSpec, traj: Trajectories, cfg: Config, h5file: h5py.File,
                   preview_dir: str | Path | None = None, annotations: bool = True, beauty: bool = True,
-                  cycles_seed: int | None = None) -> dict:
+                  cycles_seed: int | None = None, threads: int = 0) -> dict:
     """Render every frame of `spec` and write `frames/*`, `camera/*`, `objects/*` and attrs to `h5file`.
 
     Each frame is rendered twice: the beauty (cfg.render.samples, filtered, denoised if asked) and a
@@ -34,6 +34,7 @@ def render_sample(spec: SceneSpec, traj: Trajectories, cfg: Config, h5file: h5py
     `beauty=False` skips the beauty render (radiance and rgb left at zero) and `cycles_seed` replaces the
     sample's sampling seed: the fidelity bench takes keyframe images from its dense render, and measures
     render noise against a second dense render with another seed.
+    `threads` > 0 fixes Cycles' CPU thread count (a runtime setting: the pixels are the same).
     With `preview_dir`, PNG previews of every frame are written there (`eventkubric render` does;
     `eventkubric-gen` does not: `eventkubric preview` shows any sample).
     Returns wall and CPU seconds per phase (build, beauty, data, write) and the device used.
@@ -43,7 +44,7 @@ def render_sample(spec: SceneSpec, traj: Trajectories, cfg: Config, h5file: h5py
         scene = blender_scene.build_scene(spec, traj)  # validates inputs and assets before anything is written
         size = (spec.camera.width, spec.camera.height)
         seed = sampling_seed(spec) if cycles_seed is None else cycles_seed
-        device = engine.configure_engine(scene, cfg.render, size, seed)
+        device = engine.configure_engine(scene, cfg.render, size, seed, threads)
         writer = FrameWriter(h5file, spec, traj, cfg.output.compression_level)
         rays = passes.ray_lengths(np.asarray(traj.intrinsics, dtype=np.float64), *size)
         blank = _blank_annotations(spec)

@@ -155,8 +155,7 @@ def _settle(world: _World, physics: PhysicsConfig) -> tuple[float, float, float]
     return fastest, steps / physics.step_hz, (0.0 if steps == 0 else speed)
 
 
-def _run(world: _World, spec: SceneSpec, cfg: Config) -> tuple[np.ndarray, dict]:
-    rng = stage_rng(spec.seed, spec.index, "simulate")
+def _run(world: _World, spec: SceneSpec, cfg: Config, rng: np.random.Generator) -> tuple[np.ndarray, dict]:
     physics = cfg.physics
     statics = [o for o in spec.objects if not o.is_dynamic]
     dynamics = [o for o in spec.objects if o.is_dynamic]
@@ -191,11 +190,14 @@ def _run(world: _World, spec: SceneSpec, cfg: Config) -> tuple[np.ndarray, dict]
                    "respawned_objects": int(moved), "max_speed": fastest}
 
 
-def simulate(spec: SceneSpec, cfg: Config) -> Trajectories:
-    """Poses of every object (spec order) and of the camera for frames -1..T, plus K."""
+def simulate(spec: SceneSpec, cfg: Config, rng: np.random.Generator | None = None) -> Trajectories:
+    """Poses of every object (spec order) and of the camera for frames -1..T, plus K.
+
+    `rng`: the chain's simulate generator (`eventkubric.stages`); None draws the same one here."""
+    rng = stage_rng(spec.seed, spec.index, "simulate") if rng is None else rng
     world = _World(cfg, time_step=1.0 / cfg.physics.step_hz)
     try:
-        object_poses, extra = _run(world, spec, cfg)
+        object_poses, extra = _run(world, spec, cfg, rng)
     finally:
         world.close()
     return Trajectories(object_poses=object_poses, camera_poses=camera_poses(spec.camera, spec.num_frames),

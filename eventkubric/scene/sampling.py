@@ -54,9 +54,11 @@ def _sample_object(rng: np.random.Generator, cfg: Config, pool, index: int, is_d
                       inertia_diagonal=inertia, surface_path=asset.surface_path if scene.asset_textures else None)
 
 
-def sample_scene(cfg: Config, seed: int, index: int) -> SceneSpec:
-    """Static objects first (ids 1..S), then dynamic ones (S+1..K); camera and environment last."""
-    rng = stage_rng(seed, index, "scene")
+def sample_scene(cfg: Config, seed: int, index: int, rng: np.random.Generator | None = None) -> SceneSpec:
+    """Static objects first (ids 1..S), then dynamic ones (S+1..K); camera and environment last.
+
+    `rng`: the chain's scene generator (`eventkubric.stages`); None draws the same one here."""
+    rng = stage_rng(seed, index, "scene") if rng is None else rng
     scene = cfg.scene
     pool = asset_pool(scene.asset_sources, scene.user_asset_dirs)
     num_static = int(rng.integers(scene.static_objects[0], scene.static_objects[1] + 1))

@@ -58,14 +58,15 @@ def _analytic(name: str, size: tuple[int, int, int], folder: Path) -> dict:
 
 
 def _render(folder: Path, preset: str, width: int, height: int, frames: int) -> tuple[Path, float]:
-    from eventkubric.render import render_sample
+    from eventkubric.stages import Render, SampleKey, Simulated, run_chain
     from eventkubric.tracks.handmade_scenes import rolling_behind_wall
 
     spec, traj = rolling_behind_wall(folder, width, height, frames, camera_shift=1.0)
     path = folder / f"render_{preset}_{width}.h5"
     with h5py.File(path, "w") as h5, native_output_to(2, fds=(1,)):  # Blender's log on stderr, stdout for the JSON
-        timings = render_sample(spec, traj, load_config(preset), h5)
-    return path, float(timings["total_s"])
+        render = Render(h5)
+        run_chain([render], Simulated(spec, traj), load_config(preset), SampleKey(spec.seed, spec.index))
+    return path, float(render.timings["total_s"])
 
 
 def _real(folder: Path) -> dict:

@@ -29,18 +29,18 @@ INTERPOLATORS = ("rife", "flow", "linear")
 
 def render_frames(cfg: Config, path: Path, size: int, num_frames: int, fps: float, samples: int,
                   seed: int = 0) -> dict:
-    """Sample, simulate and render scene `seed` with the given image size, length, rate and quality."""
-    from eventkubric.render import render_sample
-    from eventkubric.scene import sample_scene, simulate
+    """Scene `seed` through stages 1-3 with the given image size, length, rate and quality."""
+    from eventkubric.stages import SampleKey, run_chain, scene_to_render
 
     cfg = copy.deepcopy(cfg)
     cfg.render.width = cfg.render.height = size
     cfg.render.num_frames, cfg.render.fps = num_frames, fps
     cfg.render.samples, cfg.render.denoise = samples, True
-    spec = sample_scene(cfg, seed, 0)
-    trajectories = simulate(spec, cfg)
+    key = SampleKey(seed, 0)
     with h5py.File(path, "w") as h5file:
-        return render_sample(spec, trajectories, cfg, h5file)
+        stages = scene_to_render(h5file)
+        run_chain(stages, key, cfg, key)
+        return stages[-1].timings
 
 
 def _interpolated_fps(frames: h5py.Group, cfg: Config) -> tuple[int, float]:

@@ -25,9 +25,7 @@ import numpy as np
 
 from eventkubric.config import Config, UpsampleConfig, load_config
 from eventkubric.config_loader import merge_into
-from eventkubric.events import sample_thresholds
-from eventkubric.events.stage import events_in_memory, simulator_from_config
-from eventkubric.seeding import stage_rng
+from eventkubric.stages import EventsInMemory, SampleKey, run_chain, scene_to_render
 from eventkubric.upsample.evaluate import log_luminance_mae, psnr_srgb
 from eventkubric.upsample.fidelity import event_fidelity
 from eventkubric.upsample.registry import make_interpolator
@@ -48,15 +46,15 @@ RESEEDED_CYCLES_SEED = 2**31 - 2  # any seed but the scene's: the noise-floor re
 
 
 def render_clip(cfg: Config, path: Path, seed: int, fps: float, num_frames: int, **options) -> float:
-    """Render scene `seed` at `fps` (`options` go to `render_sample`); returns seconds per rendered frame."""
-    from eventkubric.render import render_sample
-    from eventkubric.scene import sample_scene, simulate
-
+    """Scene `seed` through stages 1-3 at `fps` (`options` go to the render stage); returns seconds per
+    rendered frame."""
     cfg = copy.deepcopy(cfg)
     cfg.render.fps, cfg.render.num_frames = fps, num_frames
-    spec = sample_scene(cfg, seed, 0)
+    key = SampleKey(seed, 0)
     with h5py.File(path, "w") as h5file:
-        return render_sample(spec, simulate(spec, cfg), cfg, h5file, **options)["seconds_per_frame"]
+        stages = scene_to_render(h5file, **options)
+        run_chain(stages, key, cfg, key)
+        return stages[-1].timings["seconds_per_frame"]
 
 
 def keyframes_from_dense(dense: h5py.Group, keys: h5py.Group) -> dict[str, np.ndarray]:
@@ -76,9 +74,7 @@ def keyframes_from_dense(dense: h5py.Group, keys: h5py.Group) -> dict[str, np.nd
 
 def stream_events(stream, cfg: Config, seed: int) -> tuple[np.ndarray, float, int]:
     """Events of a (t_us, radiance) stream with the sample's thresholds; seconds spent in the stream."""
-    rng = stage_rng(seed, 0, "events")
-    simulator = simulator_from_config(cfg.events, *sample_thresholds(rng, cfg.events), rng)
-    return events_in_memory(stream, cfg.events, simulator)
+    return run_chain([EventsInMemory()], stream, cfg, SampleKey(seed, 0))
 
 
 def _dense_rows(k: int) -> np.ndarray:
