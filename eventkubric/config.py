@@ -346,8 +346,13 @@ def load_settings(preset: str | None = None, config_file: str | Path | None = No
 
 def load_config(preset: str | None = None, config_file: str | Path | None = None,
                 overrides: list[str] | tuple[str, ...] = ()) -> Config:
-    """The dataset's Config of `load_settings` (runtime keys are checked, and left to the run)."""
-    return load_settings(preset, config_file, overrides)[0]
+    """The dataset's Config alone, for callers that run no stage on a machine's resources; a runtime
+    setting given here would be dropped, so it is refused."""
+    cfg, runtime = load_settings(preset, config_file, overrides)
+    if runtime != Runtime():
+        raise ConfigError(f"runtime settings {dataclasses.asdict(runtime)} have no effect here; "
+                          "this command reads only the dataset config")
+    return cfg
 
 
 def settings_from_dict(data: dict[str, Any]) -> tuple[Config, Runtime]:

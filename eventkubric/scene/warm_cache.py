@@ -11,7 +11,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 from tqdm import tqdm
 
-from eventkubric.config import add_config_arguments, config_from_args
+from eventkubric.config import add_config_arguments, settings_from_args
 from eventkubric.scene.cache import cache_dir
 from eventkubric.scene.catalog import AssetRef, asset_pool
 from eventkubric.scene.prepare import prepare_asset
@@ -38,7 +38,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    cfg = config_from_args(args)
+    cfg, _ = settings_from_args(args)
     counts = prepare_all(cfg.scene.asset_sources, cfg.scene.user_asset_dirs, args.workers, progress=True)
     print(f"{sum(counts.values())} assets ready in {cache_dir()}: "
           + ", ".join(f"{n} {method}" for method, n in sorted(counts.items())))

@@ -118,9 +118,11 @@ def test_console_entry_point_exit_status(tmp_path):
 
 
 def test_thread_count_and_config_name_do_not_make_another_dataset():
+    from eventkubric.config import load_settings
     from eventkubric.dataset.manifest import identity
 
-    a, b = load_config("smoke"), load_config("smoke", overrides=["render.threads=3"])
+    a, (b, runtime) = load_config("smoke"), load_settings("smoke", overrides=["render.threads=3"])
+    assert runtime.render.threads == 3
     b.name = "my_copy_of_smoke"
     assert identity(a, 3) == identity(b, 3) != identity(a, 4)
     assert identity(a, 3) != identity(load_config("smoke", overrides=["render.samples=8"]), 3)

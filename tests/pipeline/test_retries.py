@@ -5,7 +5,9 @@ from __future__ import annotations
 import json
 
 from eventkubric.backends import _crashed
+from eventkubric.config import Config
 from eventkubric.pipeline_task import SampleJob, attempt_seed
+from eventkubric.runtime import Runtime
 
 
 def test_retry_seeds_are_the_dataset_seed_then_a_per_sample_sequence():
@@ -16,7 +18,7 @@ def test_retry_seeds_are_the_dataset_seed_then_a_per_sample_sequence():
 
 
 def test_a_dead_worker_costs_its_sample_one_retry_with_the_same_seed(tmp_path):
-    job = SampleJob(str(tmp_path), 4, {}, "train", 1)
+    job = SampleJob(str(tmp_path), 4, Config(), Runtime(), "train", 1)
     retry, outcome = _crashed(job, max_retries=1, reason="SIGSEGV in stage 'render'")
     assert outcome is None and retry.index == 4 and retry.crashes == 1
     assert retry.first_attempt == job.first_attempt  # the seed is kept: a crash is not the seed's fault

@@ -14,7 +14,6 @@ def render_cfg():
     cfg = load_config("smoke")
     cfg.render.samples = 8
     cfg.render.denoise = True
-    cfg.render.threads = 2
     return cfg
 
 
@@ -31,5 +30,5 @@ def rendered(tmp_path_factory, scene_inputs, render_cfg):
     folder = tmp_path_factory.mktemp("render")
     spec, traj = scene_inputs
     with h5py.File(folder / "sample.h5", "w") as h5file:
-        timings = render_sample(spec, traj, render_cfg, h5file, preview_dir=folder / "previews")
+        timings = render_sample(spec, traj, render_cfg, h5file, preview_dir=folder / "previews", threads=2)
     return folder / "sample.h5", timings, folder / "previews"

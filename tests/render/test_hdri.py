@@ -16,7 +16,7 @@ from eventkubric.scene.materials import bundled_hdri_dir
 
 def _hdri_config():
     return load_config("smoke", overrides=['scene.environment="hdri"', "render.num_frames=2",
-                                           "render.width=40", "render.height=40", "render.threads=2"])
+                                           "render.width=40", "render.height=40"])
 
 
 def test_bundled_hdris_are_picked_and_rotated_per_sample():
@@ -30,7 +30,7 @@ def test_bundled_hdris_are_picked_and_rotated_per_sample():
 
 def _render(tmp_path, spec, traj, cfg, name):
     with h5py.File(tmp_path / name, "w") as h5:
-        render_sample(spec, traj, cfg, h5)
+        render_sample(spec, traj, cfg, h5, threads=2)
         return {k: h5[f"frames/{k}"][0] for k in ("radiance", "depth", "segmentation", "normals")}
 
 

@@ -11,7 +11,7 @@ from eventkubric.scene import sample_scene, simulate
 from eventkubric.seeding import stage_rng
 from eventkubric.upsample import upsample_frames
 
-TINY = ["render.width=32", "render.height=32", "render.samples=2", "render.threads=2"]
+TINY = ["render.width=32", "render.height=32", "render.samples=2"]
 STILL = ["scene.dynamic_objects=[0, 0]", "scene.camera.linear_probability=1", "scene.camera.max_linear_move=0"]
 
 
@@ -19,7 +19,7 @@ def _render(path, *overrides):
     cfg = load_config("smoke", overrides=[*TINY, *overrides])
     spec = sample_scene(cfg, 0, 0)
     with h5py.File(path, "w") as h5file:
-        render_sample(spec, simulate(spec, cfg), cfg, h5file)
+        render_sample(spec, simulate(spec, cfg), cfg, h5file, threads=2)
     return cfg
 
 

@@ -66,9 +66,8 @@ def test_rendered_frames_are_deterministic(tmp_path, rendered, scene_inputs, ren
     """Same inputs twice (after other scenes, on 1 thread instead of 2, denoised) => bit-identical arrays."""
     path, _, _ = rendered
     spec, traj = scene_inputs
-    one_thread = dataclasses.replace(render_cfg, render=dataclasses.replace(render_cfg.render, threads=1))
     with h5py.File(tmp_path / "again.h5", "w") as again, h5py.File(path, "r") as first:
-        render_sample(spec, traj, one_thread, again)
+        render_sample(spec, traj, render_cfg, again, threads=1)
         for name in first["frames"]:
             a, b = first["frames"][name][:], again["frames"][name][:]
             assert a.dtype == b.dtype and np.array_equal(a, b, equal_nan=True), name

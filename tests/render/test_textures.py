@@ -21,12 +21,12 @@ def _render(folder, textures: bool, environment: str = "procedural") -> dict[str
     cfg = load_config("smoke", overrides=[
         'scene.asset_sources=["user"]', f'scene.user_asset_dirs=["{folder}"]', "scene.static_objects=[3,3]",
         f"scene.asset_textures={str(textures).lower()}", f'scene.environment="{environment}"',
-        "render.num_frames=2", "render.width=48", "render.height=48", "render.threads=2"])
+        "render.num_frames=2", "render.width=48", "render.height=48"])
     spec = sample_scene(cfg, 0, 0)
     traj = simulate(spec, cfg)
     path = folder.parent / f"sample_{textures}_{environment}.h5"
     with h5py.File(path, "w") as h5:
-        render_sample(spec, traj, cfg, h5)
+        render_sample(spec, traj, cfg, h5, threads=2)
         arrays = {name: h5[f"frames/{name}"][:] for name in PASSES + ("rgb",)}
         tracks = compute_tracks(h5, cfg.tracks, stage_rng(0, 0, "tracks"))
     arrays["tracks"], arrays["visible"] = tracks.points, tracks.visible
