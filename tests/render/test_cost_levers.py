@@ -6,7 +6,7 @@ import bpy
 import numpy as np
 import pytest
 
-from eventkubric.config import load_config
+from eventkubric.config import load_config, load_settings
 from eventkubric.errors import ConfigError
 from eventkubric.render import blender_scene, engine
 from eventkubric.render.bench import meets_targets, psnr
@@ -44,7 +44,7 @@ def test_bad_lever_values_are_rejected_naming_the_key(override):
 def test_every_bench_lever_is_a_valid_config_and_its_tweak_applies(scene_inputs):
     scene = blender_scene.build_scene(*scene_inputs)
     for lever in LEVERS:
-        load_config("eventkubric", overrides=[*BASELINE, *lever.overrides])
+        load_settings("eventkubric", overrides=[*BASELINE, *lever.overrides])
         if lever.tweak is not None:
             lever.tweak(scene)
     assert scene.world.cycles.sample_map_resolution == 64  # world_map_64 came after world_map_1024
@@ -77,11 +77,13 @@ def test_the_bench_scores_a_rendered_clip_against_itself_as_perfect(rendered, re
     import h5py
 
     from eventkubric.render.bench import _clip_events, _scores
+    from eventkubric.stages import SampleKey
 
     path, _, _ = rendered
+    key = SampleKey(0, 0)
     with h5py.File(path) as h5file:
-        reference = {"rgb": h5file["frames/rgb"][:], "events": _clip_events(h5file["frames"], render_cfg, 0)}
+        reference = {"rgb": h5file["frames/rgb"][:], "events": _clip_events(h5file["frames"], render_cfg, key)}
     assert len(reference["events"]) > 0
-    scores = _scores(path, reference, render_cfg, 0)
+    scores = _scores(path, reference, render_cfg, key)
     assert scores["count_ratio"] == 1.0 and scores["pixel_correlation"] == pytest.approx(1.0)
     assert meets_targets(scores)
