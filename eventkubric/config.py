@@ -207,7 +207,6 @@ class EventsConfig:
     leak_rate_hz: float = 0.0
     shot_noise_rate_hz: float = 0.0
     lowpass_cutoff_hz: float = 0.0  # 0: no photoreceptor low-pass
-    device: str = "auto"
     # Blosc/zstd level of events/*: level 1 writes ~4x faster than 5 for ~10% more bytes (measured)
     compression_level: int = 1
 
@@ -219,7 +218,6 @@ class EventsConfig:
         check_positive(f"{key}.log_eps", self.log_eps)
         check_non_negative(key, self, "refractory_us", "threshold_mismatch_sigma", "leak_rate_hz",
                            "shot_noise_rate_hz", "lowpass_cutoff_hz")
-        check_choice(f"{key}.device", self.device, DEVICES)
         if not 0 <= self.compression_level <= 9:
             fail(f"{key}.compression_level", f"must be in 0..9, got {self.compression_level}")
 

@@ -99,7 +99,8 @@ def build_sample(job: SampleJob, seed: int, attempt: int, work: Path) -> tuple[P
     with h5py.File(work / "work.h5", "w") as h5:
         attrs = {"index": job.index, "seed": seed, "dataset_seed": cfg.dataset.seed, "attempt": attempt,
                  "split": job.split, "config": settings}
-        stages = [*scene_to_render(h5, job.threads), *upsample_to_pack(h5, packed, attrs, clock)]
+        stages = [*scene_to_render(h5, job.threads),
+                  *upsample_to_pack(h5, packed, attrs, job.runtime.events.device, clock)]
         run_chain(stages, key, cfg, key, clock)
     with h5py.File(packed, "r+") as out:
         out.attrs["timings"] = json.dumps(clock.timings, sort_keys=True)

@@ -1,9 +1,11 @@
 """How one run uses its machine: settings that never change a sample's bytes, kept out of `Config`.
 
 `Config.to_dict()` is what defines a dataset (its manifest identity, what a rerun must match); how many
-CPU threads a worker gives the renderer is not part of it. Users still write these keys where they always
-did (`[render] threads = 4`, `--set render.threads=4`): the loader splits every TOML or `--set` mapping
-into its Config part and its Runtime part by section and key, so a Runtime section mirrors a Config one.
+CPU threads a worker gives the renderer, or where the event simulator runs, is not part of it. The
+renderer's and the upsampler's devices are, like `upsample.threads`: Cycles and RIFE compute other pixels
+on a GPU (docs/gpu.md). Users still write runtime keys where they always did (`[render] threads = 4`,
+`--set events.device=cuda`): the loader splits every TOML or `--set` mapping into its Config part and its
+Runtime part by section and key, so a Runtime section mirrors a Config one.
 """
 
 from __future__ import annotations
@@ -12,7 +14,8 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
-from eventkubric.config_loader import fail
+from eventkubric.config_loader import check_choice, fail
+from eventkubric.devices import DEVICES
 
 
 @dataclass
@@ -25,10 +28,19 @@ class RenderRuntime:
 
 
 @dataclass
+class EventsRuntime:
+    device: str = "auto"  # the event simulator's device: numpy on the CPU and torch on CUDA agree bit for bit
+
+    def check(self, key: str) -> None:
+        check_choice(f"{key}.device", self.device, DEVICES)
+
+
+@dataclass
 class Runtime:
     """Runtime settings, by the section users write them in."""
 
     render: RenderRuntime = field(default_factory=RenderRuntime)
+    events: EventsRuntime = field(default_factory=EventsRuntime)
 
     def check(self) -> None:
         for f in dataclasses.fields(self):

@@ -158,20 +158,20 @@ class Upsample:
 
 
 class Events:
-    """Writes events/ into `h5` with the sample's contrast thresholds."""
+    """Writes events/ into `h5` with the sample's contrast thresholds, simulated on `device`."""
 
     name = "events"
 
-    def __init__(self, h5: h5py.File):
-        self.h5 = h5
+    def __init__(self, h5: h5py.File, device: str = "auto"):
+        self.h5, self.device = h5, device
 
     def run(self, stream: Iterable[tuple[int, np.ndarray]], cfg: Config,
             rng: np.random.Generator) -> EventsWritten:
         from eventkubric.events import sample_thresholds, write_events
 
         c_pos, c_neg = sample_thresholds(rng, cfg.events)
-        return EventsWritten(int(write_events(stream, self.h5, cfg.events, c_pos, c_neg, rng)), float(c_pos),
-                             float(c_neg))
+        count = write_events(stream, self.h5, cfg.events, c_pos, c_neg, rng, self.device)
+        return EventsWritten(int(count), float(c_pos), float(c_neg))
 
 
 class EventsInMemory:
@@ -179,12 +179,15 @@ class EventsInMemory:
 
     name = "events"
 
+    def __init__(self, device: str = "auto"):
+        self.device = device
+
     def run(self, stream: Iterable[tuple[int, np.ndarray]], cfg: Config,
             rng: np.random.Generator) -> tuple[np.ndarray, float, int]:
         from eventkubric.events import sample_thresholds
         from eventkubric.events.stage import events_in_memory, simulator_from_config
 
-        simulator = simulator_from_config(cfg.events, *sample_thresholds(rng, cfg.events), rng)
+        simulator = simulator_from_config(cfg.events, *sample_thresholds(rng, cfg.events), rng, self.device)
         return events_in_memory(stream, cfg.events, simulator)
 
 
@@ -228,10 +231,10 @@ def scene_to_render(h5: h5py.File, threads: int = 0, **render_options: Any) -> l
     return [Scene(), Simulate(), Render(h5, threads, **render_options)]
 
 
-def upsample_to_pack(h5: h5py.File, target: Path, attrs: dict[str, Any],
+def upsample_to_pack(h5: h5py.File, target: Path, attrs: dict[str, Any], events_device: str = "auto",
                      clock: StageClock | None = None) -> list[Stage]:
     """Stages 4-7 on a file holding the rendered frames; `attrs` are the sample's own (index, seed, ...)."""
-    return [Upsample(clock), Events(h5), Tracks(h5), Pack(h5, target, attrs)]
+    return [Upsample(clock), Events(h5, events_device), Tracks(h5), Pack(h5, target, attrs)]
 
 
 def run_chain(stages: Iterable[Stage], value: Any, cfg: Config, key: SampleKey,

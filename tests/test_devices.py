@@ -7,7 +7,7 @@ from types import SimpleNamespace
 import pytest
 import torch
 
-from eventkubric.config import load_config
+from eventkubric.config import load_settings
 from eventkubric.devices import DEVICES, enable_cycles_gpu, torch_device
 from eventkubric.errors import ConfigError
 from eventkubric.events.backend import NumpyBackend, TorchBackend, select_backend
@@ -37,9 +37,9 @@ class FakeCyclesPreferences:
 
 
 def test_every_stage_uses_one_vocabulary():
-    cfg = load_config("smoke")
+    cfg, runtime = load_settings("smoke")
     assert DEVICES == ("auto", "cpu", "cuda")
-    for stage in (cfg.render, cfg.upsample, cfg.events):
+    for stage in (cfg.render, cfg.upsample, runtime.events):
         for name in DEVICES:
             stage.device = name
             stage.check("x")

@@ -147,7 +147,7 @@ def _file_figures(events: np.ndarray, frames: np.ndarray, times: np.ndarray, fol
     radiance = np.repeat(np.exp(frames[:, :, :, None]), 3, axis=3)
     start = time.perf_counter()
     with h5py.File(stage_path, "w") as handle:
-        count = write_events(zip(times.tolist(), radiance), handle, EventsConfig(device="cpu"),
+        count = write_events(zip(times.tolist(), radiance), handle, EventsConfig(),
                              C_POS, C_NEG, np.random.default_rng(0))
     stage_s = time.perf_counter() - start
     figures.update(read_1ms_windows_per_s=len(starts) / read_s, read_events_in_windows=int(read),

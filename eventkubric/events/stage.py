@@ -17,13 +17,14 @@ from eventkubric.events.sensor import linear_to_log
 
 
 def simulator_from_config(events_cfg: EventsConfig, c_pos: float, c_neg: float,
-                          rng: np.random.Generator | None) -> EventSimulator:
-    """An EventSimulator with the config's refractory period, noise models and device."""
+                          rng: np.random.Generator | None, device: str = "auto") -> EventSimulator:
+    """An EventSimulator with the config's refractory period and noise models, on `device` (a runtime
+    setting: both backends make the same events)."""
     return EventSimulator(c_pos, c_neg, events_cfg.refractory_us,
                           threshold_mismatch_sigma=events_cfg.threshold_mismatch_sigma,
                           leak_rate_hz=events_cfg.leak_rate_hz,
                           shot_noise_rate_hz=events_cfg.shot_noise_rate_hz,
-                          lowpass_cutoff_hz=events_cfg.lowpass_cutoff_hz, rng=rng, device=events_cfg.device)
+                          lowpass_cutoff_hz=events_cfg.lowpass_cutoff_hz, rng=rng, device=device)
 
 
 def events_in_memory(frames_iter: Iterable[tuple[int, np.ndarray]], events_cfg: EventsConfig,
@@ -43,13 +44,13 @@ def events_in_memory(frames_iter: Iterable[tuple[int, np.ndarray]], events_cfg: 
 
 
 def write_events(frames_iter: Iterable[tuple[int, np.ndarray]], h5file: h5py.File, events_cfg: EventsConfig,
-                 c_pos: float, c_neg: float, rng: np.random.Generator) -> int:
+                 c_pos: float, c_neg: float, rng: np.random.Generator, device: str = "auto") -> int:
     """Simulate events frame by frame and write `events/` plus the threshold attrs; returns the count.
 
     Events go to the file as they come (bounded memory); if anything fails, the partial `events` group is
     removed so the file never holds a truncated stream.
     """
-    simulator = simulator_from_config(events_cfg, c_pos, c_neg, rng)
+    simulator = simulator_from_config(events_cfg, c_pos, c_neg, rng, device)
     writer = EventWriter(h5file, compression_level=events_cfg.compression_level)
     try:
         for t_us, radiance in frames_iter:

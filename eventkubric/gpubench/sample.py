@@ -65,11 +65,12 @@ def sample_check(target: Target) -> tuple[dict[str, Any], list[str]]:
         with h5py.File(work, "r+") as h5:
             stored = json.loads(h5.attrs["config"])
             cfg, _ = settings_from_dict(stored)
-            cfg.upsample.device = cfg.events.device = target.device.type
+            cfg.upsample.device = target.device.type
             key = SampleKey(int(h5.attrs["seed"]), 0)
             attrs = {"index": 0, "seed": key.seed, "dataset_seed": cfg.dataset.seed, "attempt": 0,
                      "split": "train", "config": json.dumps(stored, sort_keys=True)}
-            run_chain(upsample_to_pack(h5, packed, attrs, clock), h5["frames"], cfg, key, clock)
+            stages = upsample_to_pack(h5, packed, attrs, target.device.type, clock)
+            run_chain(stages, h5["frames"], cfg, key, clock)
         report = check_sample(packed)
         megabytes = packed.stat().st_size / 1e6
     seconds = dict(clock.timings)
