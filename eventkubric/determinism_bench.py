@@ -28,6 +28,7 @@ import torch
 
 from eventkubric.config import Config, config_from_dict, load_config
 from eventkubric.config_loader import merge_into
+from eventkubric.devices import gpu_name
 from eventkubric.events.stage import events_in_memory, simulator_from_config
 from eventkubric.upsample.bench import render_frames
 from eventkubric.upsample.stream import upsample_frames
@@ -93,7 +94,7 @@ def run_benchmark(quick: bool = False) -> dict:
             for name, threads, caller in (("fixed_after_1", 1, 1), ("fixed_after_2", 1, 2)):
                 torch.set_num_threads(caller)
                 runs[name] = events_of(frames, _with(cfg, threads=threads))[0]
-            if torch.cuda.is_available():
+            if gpu_name() is not None:
                 runs["gpu"] = events_of(frames, _with(cfg, device="cuda"))[0]
         base = runs["fixed_after_1"]
         result["events"] = len(base)
@@ -107,6 +108,6 @@ def run_benchmark(quick: bool = False) -> dict:
         result["upsample_s_1_thread"], result["upsample_s_2_threads"] = round(one_s, 3), round(two_s, 3)
         result["upsample_cost_1_vs_2_threads"] = round(one_s / two_s, 3)
         if "gpu" in runs:
-            result["gpu"] = torch.cuda.get_device_name()
+            result["gpu"] = gpu_name()
             result["identical_gpu_vs_cpu"] = round(identical_fraction(base, runs["gpu"]), 6)
     return result

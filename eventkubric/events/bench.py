@@ -18,6 +18,7 @@ import numpy as np
 import torch
 
 from eventkubric.config import EventsConfig
+from eventkubric.devices import gpu_name
 from eventkubric.events.esim import CROSSING_TOLERANCE, EventSimulator
 from eventkubric.events.eventarray import make_events
 from eventkubric.events.eventfile import EventReader, EventWriter
@@ -111,7 +112,7 @@ def _simulator_figures(frames: np.ndarray, times: np.ndarray, repeats: int) -> t
         "speedup_cpu_vs_numpy_loop": baseline_s / seconds,
         "identical_to_numpy_loop": bool(np.array_equal(events, reference)),
     }
-    if torch.cuda.is_available():
+    if gpu_name() is not None:
         _time_simulator(frames[:3], times[:3], "cuda")
         seconds, gpu_events = _time_simulator(frames, times, "cuda")
         result.update(sim_cuda_s=seconds, sim_cuda_pixel_updates_per_s=updates / seconds,

@@ -14,11 +14,12 @@ import numpy as np
 import torch
 
 from eventkubric.conventions import srgb_encode
+from eventkubric.devices import torch_device
 from eventkubric.events import simulate_events
 from eventkubric.gpubench.runner import Target
 from eventkubric.seeding import stage_rng
 from eventkubric.upsample import RIFE
-from eventkubric.upsample.synthetic import sliding_square
+from eventkubric.gpubench.sliding_square import sliding_square
 
 MIN_PSNR_DB = 50.0
 C_POS, C_NEG = 0.2, 0.25
@@ -45,7 +46,7 @@ def upsample_check(target: Target) -> tuple[dict[str, Any], list[str]]:
     size, repeats, batch = (32, 1, 2) if target.dry else (512, 10, 4)
     pair = _pair(size)
     outputs, seconds = {}, 0.0
-    for name, device in (("cpu", torch.device("cpu")), ("device", target.device)):
+    for name, device in (("cpu", torch_device("cpu")), ("device", target.device)):
         net = RIFE.from_checkpoint(device=device)
         img0, img1 = (pair[i:i + 1].to(device).expand(batch, -1, -1, -1) for i in (0, 1))
         with torch.no_grad():

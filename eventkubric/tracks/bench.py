@@ -2,8 +2,8 @@
 
 Analytic inputs: closed-form ray-cast scenes (eventkubric.tracks.analytic) written frame by frame into a
 compressed sample file, as the render stage writes them, so the timing includes reading the passes back.
-Real inputs (full run, when the render stage is installed): a hand-made scene rendered by Blender at
-preview size with the preview preset, tracks timed on that file beside its render time. A paper-size
+Real inputs (full run, when the render stage is installed): scene 0 of the preview preset through the
+chain's stages 1-3, tracks timed on that file beside its render time. A paper-size
 render (minutes per frame on CPU) is left to the render stage's own benchmark.
 """
 
@@ -57,21 +57,19 @@ def _analytic(name: str, size: tuple[int, int, int], folder: Path) -> dict:
     return _time_tracks(path, f"analytic_{name}")
 
 
-def _render(folder: Path, preset: str, width: int, height: int, frames: int) -> tuple[Path, float]:
-    from eventkubric.stages import Render, SampleKey, Simulated, run_chain
-    from eventkubric.tracks.handmade_scenes import rolling_behind_wall
+def _render(folder: Path, preset: str) -> tuple[Path, float]:
+    """Scene 0 of `preset` through stages 1-3: the track stage's input as the pipeline makes it."""
+    from eventkubric.stages import SampleKey, run_chain, scene_to_render
 
-    spec, traj = rolling_behind_wall(folder, width, height, frames, camera_shift=1.0)
-    path = folder / f"render_{preset}_{width}.h5"
+    path, key = folder / f"render_{preset}.h5", SampleKey(0, 0)
     with h5py.File(path, "w") as h5, native_output_to(2, fds=(1,)):  # Blender's log on stderr, stdout for the JSON
-        render = Render(h5)
-        run_chain([render], Simulated(spec, traj), load_config(preset), SampleKey(spec.seed, spec.index))
-    return path, float(render.timings["total_s"])
+        stages = scene_to_render(h5)
+        run_chain(stages, key, load_config(preset), key)
+    return path, float(stages[-1].timings["total_s"])
 
 
 def _real(folder: Path) -> dict:
-    preview = load_config("preview").render
-    path, render_s = _render(folder, "preview", preview.width, preview.height, preview.num_frames)
+    path, render_s = _render(folder, "preview")
     result = _time_tracks(path, "render_preview")
     result["render_preview_render_seconds"] = round(render_s, 2)
     result["render_preview_tracks_over_render"] = round(result["render_preview_seconds"] / render_s, 5)

@@ -12,7 +12,7 @@ from eventkubric.tracks.checks import depth_errors, flow_errors
 from eventkubric.tracks.visibility import DEPTH_OCCLUDED
 
 render_stage = pytest.importorskip("eventkubric.render.stage", reason="render stage not merged yet")
-from eventkubric.tracks import handmade_scenes  # noqa: E402
+from tests.helpers import handmade_scenes  # noqa: E402
 
 
 def _render(folder, build):

@@ -10,7 +10,7 @@ from eventkubric.upsample.evaluate import doubled_pair
 from eventkubric.upsample.exact import sample_sharp
 from eventkubric.upsample.registry import make_interpolator
 from eventkubric.upsample.splat import forward_splat
-from eventkubric.upsample.synthetic import SQUARE_DEPTH, sliding_square
+from eventkubric.gpubench.sliding_square import SQUARE_DEPTH, sliding_square
 
 
 @pytest.fixture(scope="module")

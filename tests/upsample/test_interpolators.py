@@ -8,7 +8,7 @@ from eventkubric.upsample import evaluate_interpolators
 from eventkubric.upsample.evaluate import doubled_pair, log_luminance_mae, psnr_srgb
 from eventkubric.upsample.interpolators import FramePair
 from eventkubric.upsample.registry import make_interpolator
-from eventkubric.upsample.synthetic import SQUARE_DEPTH, sliding_square
+from eventkubric.gpubench.sliding_square import SQUARE_DEPTH, sliding_square
 
 
 @pytest.fixture(scope="module")

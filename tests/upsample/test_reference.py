@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from eventkubric.upsample.radiometry import LogToneMap
-from eventkubric.upsample.synthetic import SinusoidTexture, sliding_square
+from eventkubric.gpubench.sliding_square import SinusoidTexture, sliding_square
 
 MIN_AGREEMENT_DB = 50.0
 TIMES = (0.25, 0.5, 0.75)

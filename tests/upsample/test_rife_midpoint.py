@@ -5,7 +5,7 @@ import pytest
 
 from eventkubric.config import UpsampleConfig
 from eventkubric.upsample.interpolators import FramePair, RifeInterpolator
-from eventkubric.upsample.synthetic import sliding_square
+from eventkubric.gpubench.sliding_square import sliding_square
 
 TIMES = [0.125, 0.25, 0.5, 0.625, 0.875]
 

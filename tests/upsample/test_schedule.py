@@ -10,7 +10,7 @@ from eventkubric.config import load_config
 from eventkubric.errors import ConfigError, InputError
 from eventkubric.upsample import upsample_frames
 from eventkubric.upsample.schedule import max_motion, subframe_count
-from eventkubric.upsample.synthetic import sliding_square
+from eventkubric.gpubench.sliding_square import sliding_square
 
 
 def constant_flow_frames(motions_px: list[float], size: int = 16) -> dict[str, np.ndarray]:

@@ -9,7 +9,7 @@ import torch
 from eventkubric.config import UpsampleConfig
 from eventkubric.upsample.evaluate import doubled_pair
 from eventkubric.upsample.registry import make_interpolator
-from eventkubric.upsample.synthetic import sliding_square
+from eventkubric.gpubench.sliding_square import sliding_square
 
 
 @pytest.fixture(scope="module")

@@ -1,5 +1,5 @@
 """Hand-made SceneSpec/Trajectories for real Blender renders: a ball that rolls behind a wall and out
-again, and a single ball under a static camera; used by the track tests and benchmark.
+again, and a single ball under a static camera, for the track tests.
 
 Meshes are written with trimesh into a given folder (normalised: centred, longest side 1, as the scene
 stage's asset cache stores them); poses are closed-form so the scene is exactly known.

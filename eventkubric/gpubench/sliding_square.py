@@ -1,8 +1,9 @@
-"""Analytic test scenes with exact flow and depth: a textured square sliding over a textured background.
+"""Bench input: a textured square sliding over a textured background, with exact flow and depth.
 
+It ships in the package because `eventkubric bench gpu` feeds one pair of it to RIFE on the device and
+on the CPU, on a machine that has no Blender to render a real pair; the upsample tests use it too.
 Textures are sums of random sinusoids, so they can be evaluated exactly at any sub-pixel position and any
-time; the radiance is exp(texture), a linear HDR signal spanning more than a decade. Used by the tests and
-by the benchmark when no rendered scene is at hand.
+time; the radiance is exp(texture), a linear HDR signal spanning more than a decade.
 """
 
 from __future__ import annotations
