@@ -1,4 +1,4 @@
-"""Scene-stage benchmark: seconds per sample_scene (warm asset cache), per simulate, per cold asset."""
+"""Scene-stage benchmark: seconds of the chain's scene stage (warm asset cache), simulate stage, cold asset."""
 
 from __future__ import annotations
 
@@ -9,9 +9,8 @@ import time
 
 from eventkubric.config import load_config
 from eventkubric.scene.catalog import find_asset
-from eventkubric.scene.physics import simulate
 from eventkubric.scene.prepare import prepare_asset
-from eventkubric.scene.sampling import sample_scene
+from eventkubric.stages import SampleKey, Scene, Simulate, StageClock, run_chain
 
 COLD_ASSETS = ("primitive/cube", "primitive/torus_knot", "pybullet/random_urdfs/000", "pybullet/duck")
 
@@ -24,16 +23,17 @@ def _time(call) -> tuple[float, object]:
 
 def _preset_figures(preset: str, samples: int) -> dict:
     cfg = load_config(preset, overrides=['scene.asset_sources=["primitives", "pybullet"]'])
-    for index in range(samples):  # warm the asset cache first: preparation is timed separately
-        sample_scene(cfg, 0, index)
+    keys = [SampleKey(0, index) for index in range(samples)]
+    for key in keys:  # warm the asset cache first: preparation is timed separately
+        run_chain([Scene()], key, cfg, key)
     sampling, physics, objects, settled = [], [], [], []
-    for index in range(samples):
-        seconds, spec = _time(lambda: sample_scene(cfg, 0, index))
-        sampling.append(seconds)
-        seconds, traj = _time(lambda: simulate(spec, cfg))
-        physics.append(seconds)
-        settled.append(traj.extra["settle_seconds"])
-        objects.append(len(spec.objects))
+    for key in keys:
+        clock = StageClock()
+        scene = run_chain([Scene(), Simulate()], key, cfg, key, clock)
+        sampling.append(clock.timings["scene"])
+        physics.append(clock.timings["simulate"])
+        settled.append(scene.trajectories.extra["settle_seconds"])
+        objects.append(len(scene.spec.objects))
     return {"sample_scene_s": statistics.median(sampling), "simulate_s": statistics.median(physics),
             "objects_mean": statistics.mean(objects), "frames": cfg.render.num_frames,
             "settle_seconds_mean": statistics.mean(settled), "samples": samples}
