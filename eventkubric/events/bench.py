@@ -19,6 +19,7 @@ import torch
 
 from eventkubric.config import EventsConfig
 from eventkubric.contract.event_window import EventWindow
+from eventkubric.devices import gpu_name
 from eventkubric.events.esim import CROSSING_TOLERANCE, EventSimulator
 from eventkubric.events.eventarray import make_events
 from eventkubric.events.eventfile import EventWriter
@@ -112,7 +113,7 @@ def _simulator_figures(frames: np.ndarray, times: np.ndarray, repeats: int) -> t
         "speedup_cpu_vs_numpy_loop": baseline_s / seconds,
         "identical_to_numpy_loop": bool(np.array_equal(events, reference)),
     }
-    if torch.cuda.is_available():
+    if gpu_name() is not None:
         _time_simulator(frames[:3], times[:3], "cuda")
         seconds, gpu_events = _time_simulator(frames, times, "cuda")
         result.update(sim_cuda_s=seconds, sim_cuda_pixel_updates_per_s=updates / seconds,
@@ -149,7 +150,7 @@ def _file_figures(events: np.ndarray, frames: np.ndarray, times: np.ndarray, fol
     radiance = np.repeat(np.exp(frames[:, :, :, None]), 3, axis=3)
     start = time.perf_counter()
     with h5py.File(stage_path, "w") as handle:
-        count = write_events(zip(times.tolist(), radiance), handle, EventsConfig(device="cpu"),
+        count = write_events(zip(times.tolist(), radiance), handle, EventsConfig(),
                              C_POS, C_NEG, np.random.default_rng(0))
     stage_s = time.perf_counter() - start
     figures.update(read_1ms_windows_per_s=len(starts) / read_s, read_events_in_windows=int(read),

@@ -15,8 +15,8 @@ from typing import Any
 import h5py
 import numpy as np
 
-from eventkubric.config import load_config
-from eventkubric.contract.schema import RGB
+from eventkubric.config import load_settings
+from eventkubric.contract.schema import RGB, annotation_key
 from eventkubric.gpubench.kernels import psnr_db
 from eventkubric.gpubench.runner import Skip, Target, has_bpy
 
@@ -36,9 +36,8 @@ def agreement(a: np.ndarray, b: np.ndarray, rtol: float, atol: float) -> float:
 def _render(device: str, preset: str, path: Path) -> dict[str, Any]:
     from eventkubric.render.command import render_scene_file
 
-    cfg = load_config(preset, overrides=["render.num_frames=2",
-                                         f"render.device={device}"])
-    _, timings = render_scene_file(cfg, cfg.dataset.seed, path)
+    cfg, runtime = load_settings(preset, overrides=["render.num_frames=2", f"render.device={device}"])
+    _, timings = render_scene_file(cfg, runtime, cfg.dataset.seed, path)
     return timings
 
 
@@ -52,7 +51,7 @@ def render_check(target: Target) -> tuple[dict[str, Any], list[str]]:
         timings = {name: _render(d, preset, paths[name]) for name, d in (("device", device), ("cpu", "cpu"))}
         with h5py.File(paths["cpu"]) as cpu, h5py.File(paths["device"]) as dev:
             psnr = psnr_db(cpu[RGB.key][0] / 255.0, dev[RGB.key][0] / 255.0)
-            agree = {name: agreement(cpu[f"frames/{name}"][0], dev[f"frames/{name}"][0], *tol)
+            agree = {name: agreement(cpu[annotation_key(name)][0], dev[annotation_key(name)][0], *tol)
                      for name, tol in TOLERANCES.items()}
             size = dev[RGB.key].shape[1:3]
     frames = timings["device"]["num_frames"]
