@@ -27,7 +27,7 @@ from eventkubric.dataset.sample import (DAMAGED_DIR, FAILED_DIR, LOG_FILE, MANIF
                                         STAGE_LOG, WORK_DIR, list_samples, sample_name, sample_path)
 from eventkubric.errors import ConfigError, DatasetError, EventKubricError
 from eventkubric.pipeline_task import SampleJob, SampleOutcome
-from eventkubric.runtime import Runtime
+from eventkubric.runtime import Runtime, split_runtime
 
 OWN_ENTRIES = (SAMPLES_DIR, WORK_DIR, FAILED_DIR, DAMAGED_DIR, SPLITS_DIR, MANIFEST, LOG_FILE, STAGE_LOG)
 log = logging.getLogger("eventkubric.gen")
@@ -116,6 +116,8 @@ def check_existing(root: Path, cfg: Config, num_samples: int, overwrite: bool) -
     manifest = read_manifest(root)
     wanted = json.loads(json.dumps(identity(cfg, num_samples)))
     stored = {key: manifest.get(key) for key in wanted}
+    if isinstance(stored["config"], dict):  # a manifest from before the Runtime split lists its keys too
+        stored["config"] = split_runtime(stored["config"])[0]
     diff = _differences(stored, wanted)
     if diff:
         raise DatasetError(f"'{root}' was made with different settings ({'; '.join(diff[:3])}"

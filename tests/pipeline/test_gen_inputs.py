@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -12,6 +13,8 @@ import pytest
 from eventkubric.cli import gen_main
 from eventkubric.config import load_config
 from eventkubric.dataset.manifest import write_manifest
+from eventkubric.errors import DatasetError
+from eventkubric.pipeline import check_existing
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -64,6 +67,20 @@ def _existing(tmp_path) -> Path:
     root.mkdir()
     write_manifest(root, load_config("smoke"), 3)
     return root
+
+
+def test_a_dataset_whose_manifest_lists_runtime_keys_in_its_config_continues(tmp_path, capsys):
+    """dataset.json files written before the Config/Runtime split hold events.device and render.threads in
+    their config: they are runtime settings, not another dataset."""
+    root = _existing(tmp_path)
+    manifest = json.loads((root / "dataset.json").read_text())
+    manifest["config"]["events"]["device"] = "auto"
+    manifest["config"]["render"]["threads"] = 0
+    (root / "dataset.json").write_text(json.dumps(manifest))
+    check_existing(root, load_config("smoke"), 3, overwrite=False)  # accepted
+    changed = load_config("smoke", overrides=["render.width=32"])
+    with pytest.raises(DatasetError, match="config.render.width 64 -> 32"):  # a real change still refused
+        check_existing(root, changed, 3, overwrite=False)
 
 
 @pytest.mark.parametrize("change, expect", [
