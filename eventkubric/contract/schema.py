@@ -103,7 +103,7 @@ ATTR_SPECS: tuple[Attr, ...] = (
     Attr("index", "int", "sample index in the dataset"),
     Attr("seed", "int", "seed the sample was made from"),
     Attr("split", "str", "train, val or test"),
-    Attr("config", "json", "the dataset's Config.to_dict()"),
+    Attr("config", "json", "the settings: Config.to_dict() with the Runtime keys in their sections"),
     Attr("fps", "float", "Hz"),
     Attr("num_frames", "int", "frames"),
     Attr("width", "int", "px"),

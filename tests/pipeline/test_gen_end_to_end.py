@@ -16,6 +16,7 @@ import hdf5plugin
 import numpy as np
 import pytest
 
+from eventkubric.contract.schema import ATTR_SPECS
 from tests.killed_writer import killed_write
 
 STAGES = ("scene", "simulate", "render", "upsample", "events", "tracks", "pack")
@@ -38,6 +39,7 @@ def test_smoke_three_samples_two_workers_validate(smoke_dataset, gen):
             assert set(timings) == set(STAGES) and all(v >= 0 for v in timings.values())
             assert timings["render"] > 0 and h5.attrs["seed"] == 0 and h5.attrs["index"] == int(name[7:13])
             assert json.loads(h5.attrs["stored_bytes"])["frames"] > 0
+            assert set(h5.attrs) == {attr.name for attr in ATTR_SPECS}  # gen writes every contract attr, no other
             assert manifest["samples"][name[:-3]]["split"] == h5.attrs["split"]
     hashes = gen.hashes(smoke_dataset)
     assert len(set(hashes.values())) == 3  # different indices, different scenes
