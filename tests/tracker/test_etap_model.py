@@ -41,12 +41,16 @@ def test_forward_equals_etaps_on_the_same_inputs_and_weights(seeded_model, refer
     with torch.no_grad():
         out = seeded_model(video, queries, iters=3)
         train = seeded_model(video, queries, iters=2, is_train=True)
-    assert np.abs(out.tracks.numpy() - reference["coords"]).max() <= 1e-4  # pixels, values up to ~40
-    assert np.abs(out.visibility.numpy() - reference["vis"]).max() <= 1e-5
+    # Tolerances sit above the model's own float32 rounding sensitivity: jittering the input by 1e-7
+    # (relative) moves its outputs by up to 7e-4 px / 5e-4 in visibility (measured), so the bits differ by
+    # CPU kind (the fixture, made on another machine, is 5.8e-4 px / 3.5e-4 away on an AMD EPYC). Any rule
+    # that differs from ETAP's moves them by far more than these bounds.
+    assert np.abs(out.tracks.numpy() - reference["coords"]).max() <= 3e-3  # pixels, values up to ~40
+    assert np.abs(out.visibility.numpy() - reference["vis"]).max() <= 2e-3
     window_tracks = np.stack([np.stack([p.numpy() for p in w]) for w in train.window_tracks])
-    assert np.abs(window_tracks - reference["train_coords"]).max() <= 1e-4
+    assert np.abs(window_tracks - reference["train_coords"]).max() <= 3e-3
     window_vis = np.stack([v.numpy() for v in train.window_visibility])
-    assert np.abs(window_vis - reference["train_vis"]).max() <= 1e-5
+    assert np.abs(window_vis - reference["train_vis"]).max() <= 2e-3
     assert np.array_equal(train.query_mask.numpy(), reference["train_mask"])
 
 
