@@ -202,7 +202,8 @@ def add_environment(scene: bpy.types.Scene, env: EnvironmentSpec, collection) ->
 
     Procedural: a sky texture plus a sun lamp. HDRI: the image lights the world and is shown on the dome
     (so every camera ray hits geometry and depth/flow are defined for the backdrop too) and, projected from
-    `floor_projection_height`, on the diffuse floor.
+    `floor_projection_height`, on the diffuse floor. Each light path meets the sky once: diffuse and shadow
+    rays pass the dome to the world, reflections see the dome and not the world.
     """
     if env.kind not in ("procedural", "hdri"):
         raise InputError(f"environment kind '{env.kind}' is unknown; use 'procedural' or 'hdri'")
@@ -229,6 +230,9 @@ def add_environment(scene: bpy.types.Scene, env: EnvironmentSpec, collection) ->
         links.new(mapping.outputs["Vector"], texture.inputs["Vector"])
         links.new(texture.outputs["Color"], background.inputs["Color"])
         dome_material = build_backdrop_emission(image, env.hdri_rotation, env.sky_strength, "dome")
+        # Reflections see the emissive dome; were the world visible to glossy rays too, its light sampling
+        # would add the sky to reflections a second time (objects 3-9 % brighter, docs/scene.md)
+        scene.world.cycles_visibility.glossy = False
     else:
         nodes, links, background = _world_background(scene, env.sky_strength * SKY_SCALE)
         sky = nodes.new("ShaderNodeTexSky")

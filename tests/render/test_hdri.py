@@ -4,6 +4,7 @@ back every camera ray on the dome and appear, projected, on the (shadow-receivin
 from __future__ import annotations
 
 import dataclasses
+from unittest import mock
 
 import h5py
 import numpy as np
@@ -50,3 +51,34 @@ def test_bundled_hdri_lights_the_scene_and_shows_on_floor_and_dome(tmp_path):
     luminance = lambda r: r.astype(float) @ [0.2126, 0.7152, 0.0722]  # noqa: E731
     change = np.abs(luminance(first["radiance"]) - luminance(second["radiance"]))[floor]
     assert change.mean() > 0.05 * luminance(first["radiance"])[floor].mean(), "floor follows the HDRI"
+
+
+def test_objects_under_the_dome_are_lit_as_by_the_hdri_world_alone(tmp_path):
+    """The dome shows the HDRI to the camera and to reflections; it must not add light. Reference: the same
+    scene with the dome removed, lit by the world HDRI alone. With the world also visible to reflections
+    the objects came out 9 % brighter (median over their pixels; 3-8 % on other seeds at 96², 256 spp)."""
+    import bpy
+
+    from eventkubric.render import blender_scene
+
+    cfg = load_config("eventkubric", overrides=["render.width=48", "render.height=48", "render.num_frames=2",
+                                                "render.samples=64", "render.adaptive_threshold=0",
+                                                "render.adaptive_min_samples=0"])
+    spec = sample_scene(cfg, 0, 0)
+    traj = simulate(spec, cfg)
+    build = blender_scene.build_scene
+
+    def without_dome(*args):
+        scene = build(*args)
+        bpy.data.objects.remove(scene.objects["dome"], do_unlink=True)
+        scene.world.cycles_visibility.glossy = True  # the world alone, seen by every kind of ray
+        return scene
+
+    with_dome = _render(tmp_path, spec, traj, cfg, "dome.h5")
+    with mock.patch.object(blender_scene, "build_scene", without_dome):
+        world_only = _render(tmp_path, spec, traj, cfg, "world.h5")
+    objects = with_dome["segmentation"] > 0
+    assert objects.sum() > 300
+    luminance = lambda r: r.astype(float) @ [0.2126, 0.7152, 0.0722]  # noqa: E731
+    ratio = luminance(with_dome["radiance"])[objects] / np.maximum(luminance(world_only["radiance"])[objects], 1e-6)
+    assert abs(np.median(ratio) - 1) < 0.04, np.median(ratio)  # measured 1.101 before the fix, 1.013 after
