@@ -89,7 +89,8 @@ def _coerce(key: str, value: Any, tp: Any) -> Any:
 
 
 def merge_into(obj: Any, data: dict[str, Any], prefix: str = "") -> None:
-    """Apply a (nested) mapping onto a dataclass instance in place, type-checking every key."""
+    """Apply a (nested) mapping onto a dataclass instance in place, type-checking every key. A `dict` field
+    is a free-form table (e.g. the loader's keyword arguments): its keys are merged in unchecked."""
     hints = typing.get_type_hints(type(obj))
     names = {f.name for f in dataclasses.fields(obj)}
     for name, value in data.items():
@@ -102,6 +103,10 @@ def merge_into(obj: Any, data: dict[str, Any], prefix: str = "") -> None:
             if not isinstance(value, dict):
                 fail(key, f"expected a table [{key}], got {value!r}")
             merge_into(current, value, prefix=f"{key}.")
+        elif tp is dict or typing.get_origin(tp) is dict:  # a free-form table: later layers add keys
+            if not isinstance(value, dict):
+                fail(key, f"expected a table [{key}], got {value!r}")
+            current.update(value)
         else:
             setattr(obj, name, _coerce(key, value, tp))
 

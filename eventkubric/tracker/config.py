@@ -145,18 +145,6 @@ class TrackerConfig:
         return dataclasses.asdict(self)
 
 
-def _merge(cfg: TrackerConfig, data: dict[str, Any]) -> None:
-    """`merge_into`, except that the free-form `data.options` table is taken as it is."""
-    data = dict(data)
-    options = data.get("data", {}).get("options") if isinstance(data.get("data"), dict) else None
-    if options is not None:
-        data["data"] = {k: v for k, v in data["data"].items() if k != "options"}
-        if not isinstance(options, dict):
-            fail("data.options", "must be a table of loader keyword arguments")
-        cfg.data.options.update(options)
-    merge_into(cfg, data)
-
-
 def tracker_config_path(name_or_path: str | Path) -> Path:
     """A `train_*` name in pipelines/ (e.g. 'train_tiny' or 'tiny') or a path to a TOML file."""
     path = Path(name_or_path)
@@ -175,9 +163,9 @@ def load_tracker_config(name_or_path: str | Path = "train_etap", overrides: list
         raise ConfigError(f"tracker config '{path}' does not exist; pass pipelines/train_tiny.toml, "
                           "pipelines/train_etap.toml or your own TOML file")
     cfg = TrackerConfig(name=path.stem)
-    _merge(cfg, read_toml(path, "tracker config"))
+    merge_into(cfg, read_toml(path, "tracker config"))
     for text in overrides:
-        _merge(cfg, nested_override(text))
+        merge_into(cfg, nested_override(text))
     cfg.check()
     return cfg
 
@@ -185,6 +173,6 @@ def load_tracker_config(name_or_path: str | Path = "train_etap", overrides: list
 def tracker_config_from_dict(data: dict[str, Any]) -> TrackerConfig:
     """Rebuild the config stored in a checkpoint."""
     cfg = TrackerConfig()
-    _merge(cfg, data)
+    merge_into(cfg, data)
     cfg.check()
     return cfg
