@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from eventkubric.config_loader import (check_choice, check_non_negative, check_positive, check_range, fail,
-                                       merge_into, nested_override, read_toml)
+from eventkubric.config_loader import (add_set_argument, check_choice, check_non_negative, check_positive,
+                                       check_range, fail, merge_into, nested_override, read_toml)
 from eventkubric.contract.schema import ANNOTATIONS
 from eventkubric.devices import DEVICES
 from eventkubric.errors import ConfigError
@@ -373,8 +373,7 @@ def add_config_arguments(parser: argparse.ArgumentParser, default_preset: str | 
     group.add_argument("--preset", default=None,
                        help=f"preset in pipelines/ (default: {default_preset or 'eventkubric'})")
     group.add_argument("--config", default=None, help="a TOML file instead of a preset")
-    group.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                       help="override one key, e.g. --set render.width=64 (repeatable)")
+    add_set_argument(group, "render.width=64")
     parser.set_defaults(default_preset=default_preset)
 
 

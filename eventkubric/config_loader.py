@@ -6,6 +6,7 @@ typo, a wrong type or an impossible value is refused the same way everywhere, ne
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import tomllib
 import typing
@@ -144,3 +145,9 @@ def nested_override(text: str) -> dict[str, Any]:
     for part in reversed(parts[:-1]):
         out = {part: out}
     return out
+
+
+def add_set_argument(parser: argparse._ActionsContainer, example: str) -> None:
+    """The repeatable `--set KEY=VALUE` flag of every command with a config (read by `nested_override`)."""
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                        help=f"override one key, e.g. --set {example} (repeatable)")

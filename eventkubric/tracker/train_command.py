@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 
+from eventkubric.config_loader import add_set_argument
 from eventkubric.tracker.config import load_tracker_config
 from eventkubric.tracker.datasets import open_dataset
 
@@ -18,8 +19,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="tracker TOML file or a train_* name in pipelines/ (default: train_etap)")
     parser.add_argument("--data", required=True, help="dataset folder, or synthetic:N for moving blobs")
     parser.add_argument("--out", required=True, help="run folder (checkpoints, losses.csv); resumed if present")
-    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                        help="override one key, e.g. --set train.steps=100 (repeatable)")
+    add_set_argument(parser, "train.steps=100")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
