@@ -10,6 +10,8 @@ sampling noise, which changes wherever the image moves and which no interpolatio
 dense render with another sampling seed, scored like a variant, is the `noise_floor`. Images are scored at
 t = j/8 against dense frame 8k + j. Seconds per output frame are the upsampler's alone;
 `upsample_share_of_render` puts the whole upsampling of an interval beside the rendering of one frame.
+The truth and its keyframes are rendered with `BENCH_SAMPLES`, far more than the preset's 16, so that the
+bench scores the motion and not the render noise (docs/upsample.md, "Event fidelity").
 """
 
 from __future__ import annotations
@@ -45,6 +47,11 @@ VARIANTS = {"rife_midpoint": {"interpolator": "rife", "rife_mode": "midpoint"},
             "flow": {"interpolator": "flow"},
             "linear": {"interpolator": "linear"}}
 RESEEDED_CYCLES_SEED = 2**31 - 2  # any seed but the scene's: the noise-floor render's other noise
+# Samples of the dense truth (and so of the keyframes, its every 8th frame). At 16 the denoised render's
+# noise, which changes wherever the image moves, made ~16 % of the dynamic scene's dense events (most on
+# object surfaces): the interpolators' count deficit was mostly the truth's noise. 256 costs ~16x the
+# beauty time of 16.
+BENCH_SAMPLES = 256
 
 
 def render_clip(cfg: Config, path: Path, seed: int, fps: float, num_frames: int, **options) -> float:
@@ -188,7 +195,8 @@ def run_scene(cfg: Config, seed: int, keyframes: int, variants: dict[str, dict],
     return scene
 
 
-def run_fidelity(size: int, keyframes: int, scenes=SCENES, variants=VARIANTS, samples: int = 16) -> dict:
+def run_fidelity(size: int, keyframes: int, scenes=SCENES, variants=VARIANTS,
+                 samples: int = BENCH_SAMPLES) -> dict:
     result: dict = {"size": size, "keyframes": keyframes, "dense_factor": DENSE_FACTOR, "samples": samples,
                     "default": default_variant(variants), "scenes": {}}
     with tempfile.TemporaryDirectory(prefix="eventkubric_bench_fidelity_") as tmp:
