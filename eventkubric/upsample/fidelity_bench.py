@@ -10,8 +10,8 @@ sampling noise, which changes wherever the image moves and which no interpolatio
 dense render with another sampling seed, scored like a variant, is the `noise_floor`. Images are scored at
 t = j/8 against dense frame 8k + j. Seconds per output frame are the upsampler's alone;
 `upsample_share_of_render` puts the whole upsampling of an interval beside the rendering of one frame.
-The truth and its keyframes are rendered with `BENCH_SAMPLES`, far more than the preset's 16, so that the
-bench scores the motion and not the render noise (docs/upsample.md, "Event fidelity").
+The truth and its keyframes are rendered at `BENCH_SIZE` with `BENCH_SAMPLES`, four times the preset's 16,
+so that the bench scores the motion and not the render noise (docs/upsample.md, "Event fidelity").
 """
 
 from __future__ import annotations
@@ -47,11 +47,12 @@ VARIANTS = {"rife_midpoint": {"interpolator": "rife", "rife_mode": "midpoint"},
             "flow": {"interpolator": "flow"},
             "linear": {"interpolator": "linear"}}
 RESEEDED_CYCLES_SEED = 2**31 - 2  # any seed but the scene's: the noise-floor render's other noise
-# Samples of the dense truth (and so of the keyframes, its every 8th frame). At 16 the denoised render's
-# noise, which changes wherever the image moves, made ~16 % of the dynamic scene's dense events (most on
-# object surfaces): the interpolators' count deficit was mostly the truth's noise. 256 costs ~16x the
-# beauty time of 16.
-BENCH_SAMPLES = 256
+# Size and samples of the dense truth (and so of the keyframes, its every 8th frame). At 64² and 16 spp
+# the denoised render's noise, which changes wherever the image moves, made ~16 % of the dynamic scene's
+# dense events (most on object surfaces): the interpolators' count deficit was mostly the truth's noise.
+# 128² at 64 spp costs what 64² at 256 does (same pixel-samples), has as little noise per pixel, and
+# twice the motion in pixels against it, hence more motion events (docs/upsample.md, "Event fidelity").
+BENCH_SIZE, BENCH_SAMPLES = 128, 64
 
 
 def render_clip(cfg: Config, path: Path, seed: int, fps: float, num_frames: int, **options) -> float:
@@ -209,4 +210,4 @@ def run_fidelity(size: int, keyframes: int, scenes=SCENES, variants=VARIANTS,
 def run_benchmark(quick: bool = False) -> dict:
     if quick:
         return run_fidelity(size=32, keyframes=3, scenes=SCENES[:1], samples=4)
-    return run_fidelity(size=64, keyframes=6)
+    return run_fidelity(size=BENCH_SIZE, keyframes=6)

@@ -63,19 +63,20 @@ def test_bench_keyframes_are_the_dense_frames_with_the_keyframe_flows(tmp_path):
 
 def test_bench_truth_is_rendered_with_samples_that_keep_its_noise_small(tmp_path):
     """Two renders of the same motion with other sampling seeds differ by the truth's render noise, which
-    makes events no interpolation can reproduce. At the bench's samples that noise is small next to the
-    0.16-0.34 contrast thresholds; at the preset's 16 samples it was not (log-luminance MAE 0.086 at 24²)."""
+    makes events no interpolation can reproduce. At the bench's size and samples that noise is small next
+    to the 0.16-0.34 contrast thresholds (MAE 0.024); at the former 64² and 16 samples it was not (0.058),
+    nor at 64² and 64 (0.036)."""
     import h5py
 
     from eventkubric.upsample.evaluate import log_luminance_mae
-    from eventkubric.upsample.fidelity_bench import BENCH_SAMPLES, RESEEDED_CYCLES_SEED
+    from eventkubric.upsample.fidelity_bench import BENCH_SAMPLES, BENCH_SIZE, RESEEDED_CYCLES_SEED
 
     _, seed, overrides = SCENES[2]
-    cfg = _scene_config(24, BENCH_SAMPLES, overrides)
+    cfg = _scene_config(BENCH_SIZE, BENCH_SAMPLES, overrides)
     render_clip(cfg, tmp_path / "a.h5", seed, cfg.render.fps, 2, annotations=False)
     render_clip(cfg, tmp_path / "b.h5", seed, cfg.render.fps, 2, annotations=False,
                 cycles_seed=RESEEDED_CYCLES_SEED)
     with h5py.File(tmp_path / "a.h5") as a, h5py.File(tmp_path / "b.h5") as b:
         noise = [log_luminance_mae(np.asarray(x, np.float32), np.asarray(y, np.float32))
                  for x, y in zip(a["frames"]["radiance"], b["frames"]["radiance"])]
-    assert max(noise) < 0.05, noise
+    assert max(noise) < 0.035, noise
