@@ -4,7 +4,7 @@ import numpy as np
 
 from eventkubric.events.eventarray import make_events
 from eventkubric.upsample.fidelity import event_fidelity, time_histogram
-from eventkubric.upsample.fidelity_bench import (DENSE_FACTOR, SCENES, VARIANTS, _scene_config,
+from eventkubric.upsample.fidelity_bench import (MIN_DENSE_FACTOR, SCENES, VARIANTS, _scene_config,
                                                 keyframes_from_dense, render_clip, run_fidelity)
 
 KEYS = np.array([0, 800, 1600])
@@ -38,10 +38,11 @@ def test_tiny_bench_scores_every_variant_against_the_dense_render():
     scene = result["scenes"]["linear"]
     assert result["default"] == "exact" and set(scene["variants"]) == set(variants)
     floor = scene["noise_floor"]  # another sampling seed: render noise alone
-    assert 0 < floor["count_ratio"] and floor["pixel_correlation_pos"] < 1.0 and len(floor["psnr_db_per_t"]) == 7
+    steps = scene["dense_factor"] - 1  # dense frames inside each keyframe interval
+    assert 0 < floor["count_ratio"] and floor["pixel_correlation_pos"] < 1.0 and len(floor["psnr_db_per_t"]) == steps
     for scores in scene["variants"].values():
         assert scores["dense_events"] > 0 and len(scores["time_histogram"]) == 8
-        assert len(scores["psnr_db_per_t"]) == 7 and scores["seconds_per_output_frame"] >= 0
+        assert len(scores["psnr_db_per_t"]) == steps and scores["seconds_per_output_frame"] >= 0
 
 
 def test_bench_keyframes_are_the_dense_frames_with_the_keyframe_flows(tmp_path):
@@ -51,7 +52,7 @@ def test_bench_keyframes_are_the_dense_frames_with_the_keyframe_flows(tmp_path):
     cfg = _scene_config(24, 2, SCENES[2][2])
     seed = SCENES[2][1]
     render_clip(cfg, tmp_path / "keys.h5", seed, cfg.render.fps, 2)
-    render_clip(cfg, tmp_path / "dense.h5", seed, DENSE_FACTOR * cfg.render.fps, DENSE_FACTOR + 1)
+    render_clip(cfg, tmp_path / "dense.h5", seed, MIN_DENSE_FACTOR * cfg.render.fps, MIN_DENSE_FACTOR + 1)
     render_clip(cfg, tmp_path / "data.h5", seed, cfg.render.fps, 2, beauty=False)
     with h5py.File(tmp_path / "keys.h5") as keys, h5py.File(tmp_path / "dense.h5") as dense, \
             h5py.File(tmp_path / "data.h5") as data:
@@ -80,3 +81,24 @@ def test_bench_truth_is_rendered_with_samples_that_keep_its_noise_small(tmp_path
         noise = [log_luminance_mae(np.asarray(x, np.float32), np.asarray(y, np.float32))
                  for x, y in zip(a["frames"]["radiance"], b["frames"]["radiance"])]
     assert max(noise) < 0.035, noise
+
+
+def test_the_dense_truth_moves_at_most_a_pixel_between_its_frames(tmp_path):
+    """The truth must itself meet the pipeline's criterion: the panning scene moves ~11 px per keyframe
+    interval at 64², so 8 dense frames per interval (1.4 px apart) would miss what its pixels cross."""
+    import h5py
+
+    from eventkubric.upsample.fidelity_bench import dense_factor
+
+    _, seed, overrides = SCENES[1]  # panning
+    cfg = _scene_config(64, 1, overrides)
+    keyframes = 6  # as the bench: the camera's path spans the clip, so its length sets the speed
+    render_clip(cfg, tmp_path / "keys.h5", seed, cfg.render.fps, keyframes, beauty=False)
+    with h5py.File(tmp_path / "keys.h5") as keys:
+        factor = dense_factor(keys["frames"])
+    assert factor == 16  # a power of two above the minimum of 8
+    for n, name in ((factor, "dense.h5"), (factor // 2, "half.h5")):
+        render_clip(cfg, tmp_path / name, seed, n * cfg.render.fps, n * (keyframes - 1) + 1, beauty=False)
+    with h5py.File(tmp_path / "dense.h5") as dense, h5py.File(tmp_path / "half.h5") as half:
+        assert np.linalg.norm(dense["frames"]["forward_flow"][:-1], axis=-1).max() <= 1.0
+        assert np.linalg.norm(half["frames"]["forward_flow"][:-1], axis=-1).max() > 1.0
