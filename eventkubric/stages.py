@@ -137,8 +137,9 @@ class Render:
 
     def run(self, scene: Simulated, cfg: Config, rng: np.random.Generator) -> h5py.Group:
         from eventkubric.render import render_sample
+        from eventkubric.render.stage import sampling_seed
 
-        options = {"cycles_seed": int(rng.integers(0, 2**31 - 1)), **self.options}
+        options = {"cycles_seed": sampling_seed(rng), **self.options}
         self.timings = render_sample(scene.spec, scene.trajectories, cfg, self.h5, threads=self.threads,
                                      **options)
         return self.h5[FRAMES]

@@ -18,9 +18,9 @@ from eventkubric.scene.spec import SceneSpec, Trajectories
 from eventkubric.seeding import stage_rng
 
 
-def sampling_seed(spec: SceneSpec) -> int:
-    """Cycles' sampling seed: fixed for the whole video, drawn from the sample's render stream."""
-    return int(stage_rng(spec.seed, spec.index, "render").integers(0, 2**31 - 1))
+def sampling_seed(rng: np.random.Generator) -> int:
+    """Cycles' sampling seed, fixed for the whole video: the first draw of the render stage's generator."""
+    return int(rng.integers(0, 2**31 - 1))
 
 
 def render_sample(spec: SceneSpec, traj: Trajectories, cfg: Config, h5file: h5py.File,
@@ -43,7 +43,7 @@ def render_sample(spec: SceneSpec, traj: Trajectories, cfg: Config, h5file: h5py
     with clock("build"):
         scene = blender_scene.build_scene(spec, traj)  # validates inputs and assets before anything is written
         size = (spec.camera.width, spec.camera.height)
-        seed = sampling_seed(spec) if cycles_seed is None else cycles_seed
+        seed = sampling_seed(stage_rng(spec.seed, spec.index, "render")) if cycles_seed is None else cycles_seed
         device = engine.configure_engine(scene, cfg.render, size, seed, threads)
         writer = FrameWriter(h5file, spec, traj, cfg.output.compression_level)
         rays = passes.ray_lengths(np.asarray(traj.intrinsics, dtype=np.float64), *size)
