@@ -17,9 +17,10 @@ from eventkubric.contract.conventions import srgb_encode
 from eventkubric.devices import torch_device
 from eventkubric.events import simulate_events
 from eventkubric.gpubench.runner import Target
+from eventkubric.gpubench.sliding_square import sliding_square
 from eventkubric.seeding import stage_rng
 from eventkubric.upsample import RIFE
-from eventkubric.gpubench.sliding_square import sliding_square
+from eventkubric.upsample.evaluate import psnr
 
 MIN_PSNR_DB = 50.0
 C_POS, C_NEG = 0.2, 0.25
@@ -32,8 +33,7 @@ def synchronize(device: torch.device) -> None:
 
 def psnr_db(a: np.ndarray, b: np.ndarray) -> float:
     """PSNR of images in [0, 1]; 200 dB stands for identical images (JSON has no infinity)."""
-    mse = float(np.mean((np.asarray(a, np.float64) - np.asarray(b, np.float64)) ** 2))
-    return 200.0 if mse == 0 else min(200.0, 10 * np.log10(1.0 / mse))
+    return min(200.0, psnr(a, b))
 
 
 def _pair(size: int) -> torch.Tensor:

@@ -27,15 +27,10 @@ from eventkubric.contract.schema import FRAMES, RGB
 from eventkubric.render.levers import BASELINE, LEVERS, QUICK_LEVERS, Lever
 from eventkubric.runtime import Runtime
 from eventkubric.stages import EventsInMemory, Render, SampleKey, Scene, Simulate, Simulated, Upsample, run_chain
+from eventkubric.upsample.evaluate import psnr
 
 REFERENCE_SAMPLES = 256
 TARGETS = {"psnr_db": 40.0, "count_ratio": (0.97, 1.03), "pixel_correlation": 0.99}
-
-
-def psnr(a: np.ndarray, b: np.ndarray) -> float:
-    """Peak signal-to-noise ratio in dB of two uint8 images/videos."""
-    mse = np.mean((a.astype(np.float64) - b.astype(np.float64)) ** 2)
-    return float("inf") if mse == 0 else float(10.0 * np.log10(255.0**2 / mse))
 
 
 def meets_targets(scores: dict) -> bool:
@@ -85,7 +80,7 @@ def _scores(path: Path, reference: dict, cfg: Config, key: SampleKey) -> dict:
     with h5py.File(path) as h5file:
         frames = h5file[FRAMES]
         rgb = frames["rgb"][:]
-        out = {"psnr_db": psnr(rgb, reference["rgb"])}
+        out = {"psnr_db": psnr(rgb, reference["rgb"], peak=255.0)}
         if frames["forward_flow"][0].any():  # a beauty-only render has no flow to upsample with
             scores = event_fidelity(_clip_events(frames, cfg, key), reference["events"],
                                     read_timestamps(frames), *rgb.shape[1:3])

@@ -27,9 +27,15 @@ from eventkubric.upsample.stream import read_frame, read_timestamps
 LOG_EPS = 1e-3
 
 
+def psnr(a: np.ndarray, b: np.ndarray, peak: float = 1.0) -> float:
+    """Peak signal-to-noise ratio in dB of two images (or videos) with values up to `peak`; inf if equal."""
+    mse = float(np.mean((np.asarray(a, np.float64) - np.asarray(b, np.float64)) ** 2))
+    return float("inf") if mse == 0 else float(10.0 * np.log10(peak * peak / mse))
+
+
 def psnr_srgb(estimate: np.ndarray, truth: np.ndarray) -> float:
-    mse = float(np.mean((srgb_encode(estimate) - srgb_encode(truth)) ** 2))
-    return float("inf") if mse == 0 else -10.0 * np.log10(mse)
+    """PSNR of two linear-radiance images after sRGB encoding, as `frames/rgb` is made."""
+    return psnr(srgb_encode(estimate), srgb_encode(truth))
 
 
 def log_luminance_mae(estimate: np.ndarray, truth: np.ndarray) -> float:

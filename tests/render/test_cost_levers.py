@@ -9,7 +9,8 @@ import pytest
 from eventkubric.config import load_config, load_settings
 from eventkubric.errors import ConfigError
 from eventkubric.render import blender_scene, engine
-from eventkubric.render.bench import meets_targets, psnr
+from eventkubric.render.bench import meets_targets
+from eventkubric.upsample.evaluate import psnr
 from eventkubric.render.levers import BASELINE, LEVERS
 from eventkubric.render.stage import _Clock
 
@@ -68,7 +69,8 @@ def test_targets_need_image_and_events_within_bounds():
     assert not meets_targets({"psnr_db": 45.0, "count_ratio": 1.04, "pixel_correlation": 1.0})
     assert not meets_targets({"psnr_db": 45.0, "count_ratio": 1.0, "pixel_correlation": 0.98})
     frames = np.full((2, 4, 4, 3), 100, np.uint8)
-    assert psnr(frames, frames) == float("inf") and psnr(frames, frames + 1) == pytest.approx(48.13, abs=0.01)
+    assert psnr(frames, frames, 255.0) == float("inf")
+    assert psnr(frames, frames + 1, 255.0) == pytest.approx(48.13, abs=0.01)
 
 
 def test_the_bench_scores_a_rendered_clip_against_itself_as_perfect(rendered, render_cfg):
