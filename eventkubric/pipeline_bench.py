@@ -21,6 +21,7 @@ import h5py
 
 from eventkubric.config import load_config
 from eventkubric.contract import h5io  # noqa: F401  (Blosc filter)
+from eventkubric.contract.schema import ATTR
 from eventkubric.stages import STAGES
 
 POST_RENDER = ("upsample", "events", "tracks", "pack")
@@ -48,7 +49,7 @@ def measure(preset: str, num_samples: int, workers: int, root: Path) -> dict:
     for path in paths:
         stored += path.stat().st_size
         with h5py.File(path, "r") as h5:
-            for stage, seconds in json.loads(h5.attrs["timings"]).items():
+            for stage, seconds in json.loads(h5.attrs[ATTR.timings]).items():
                 stages[stage] += seconds / len(paths)
     total = sum(stages.values())
     return {"samples": len(paths), "wall_s": round(wall, 3), "wall_per_sample_s": round(wall / len(paths), 3),

@@ -24,6 +24,7 @@ import h5py
 import numpy as np
 
 from eventkubric.config import Config
+from eventkubric.contract.schema import ATTR
 from eventkubric.dataset.digest import content_digests
 from eventkubric.dataset.manifest import failure_path
 from eventkubric.dataset.sample import STAGE_LOG, WORK_DIR, publish, sample_name, sample_path, write_json_atomic
@@ -97,14 +98,14 @@ def build_sample(job: SampleJob, seed: int, attempt: int, work: Path) -> tuple[P
     packed = work / "packed.h5"
     settings = json.dumps(with_runtime(cfg.to_dict(), job.runtime), sort_keys=True)
     with h5py.File(work / "work.h5", "w") as h5:
-        attrs = {"index": job.index, "seed": seed, "dataset_seed": cfg.dataset.seed, "attempt": attempt,
-                 "split": job.split, "config": settings}
+        attrs = {ATTR.index: job.index, ATTR.seed: seed, ATTR.dataset_seed: cfg.dataset.seed, ATTR.attempt: attempt,
+                 ATTR.split: job.split, ATTR.config: settings}
         stages = [*scene_to_render(h5, job.threads),
                   *upsample_to_pack(h5, packed, attrs, job.runtime.events.device, clock)]
         run_chain(stages, key, cfg, key, clock)
     with h5py.File(packed, "r+") as out:
-        out.attrs["timings"] = json.dumps(clock.timings, sort_keys=True)
-        out.attrs["content_sha256"] = json.dumps(content_digests(out), sort_keys=True)
+        out.attrs[ATTR.timings] = json.dumps(clock.timings, sort_keys=True)
+        out.attrs[ATTR.content_sha256] = json.dumps(content_digests(out), sort_keys=True)
     return packed, clock.timings
 
 

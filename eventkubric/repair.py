@@ -17,6 +17,7 @@ from typing import Any
 from eventkubric.backends import run_pool
 from eventkubric.config import settings_from_dict
 from eventkubric.contract.sample_file import open_sample
+from eventkubric.contract.schema import ATTR
 from eventkubric.dataset.checks import SampleReport
 from eventkubric.dataset.manifest import read_manifest, split_of
 from eventkubric.dataset.sample import DAMAGED_DIR, MANIFEST, sample_index, sample_path
@@ -82,11 +83,11 @@ def repair(root: Path, reports: list[SampleReport]) -> int:
     for report in damaged:
         index = sample_index(report.path.name)
         attrs, entry = readable_attrs(report.path), manifest.get("samples", {}).get(report.path.stem, {})
-        attempt = int(attrs["attempt"]) if "attempt" in attrs else attempt_of(
+        attempt = int(attrs[ATTR.attempt]) if ATTR.attempt in attrs else attempt_of(
             entry.get("seed"), cfg.dataset.seed, index, cfg.dataset.max_retries)
-        expected[index] = entry.get("content_sha256") or attrs.get("content_sha256") or {}
+        expected[index] = entry.get("content_sha256") or attrs.get(ATTR.content_sha256) or {}
         os.replace(report.path, root / DAMAGED_DIR / report.path.name)
-        job_cfg, job_runtime = settings_from_dict(attrs["config"]) if "config" in attrs else (cfg, runtime)
+        job_cfg, job_runtime = settings_from_dict(attrs[ATTR.config]) if ATTR.config in attrs else (cfg, runtime)
         jobs.append(SampleJob(str(root), index, job_cfg, job_runtime, assignment[index], threads,
                               first_attempt=attempt))
     outcomes: dict[int, SampleOutcome] = {}

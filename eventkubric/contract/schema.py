@@ -1,13 +1,14 @@
 """Every group, dataset and attribute of a sample file with its dtype, shape and units: the one definition
 that writers, readers and the validator share (docs/design.md, "The sample file").
 
-Writers and readers take key names, leaf names and dtypes from the `Field` constants here, so a name is
-typed once. Shapes use symbols: T frames, H height, W width, E events, M milliseconds, N tracks, K objects.
+Writers and readers take key names, leaf names and dtypes from the `Field` constants here, and attribute
+names from `ATTR`, so a name is typed once. Shapes use symbols: T frames, H height, W width, E events, M milliseconds, N tracks, K objects.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import SimpleNamespace
 from typing import Any
 
 import h5py
@@ -96,7 +97,6 @@ FIELDS: dict[str, Field] = {f.key: f for f in (
 
 ANNOTATIONS = tuple(f.name for f in FRAME_PASSES if f.optional)  # the frames/* a config may drop
 
-NUM_EVENTS = Attr("num_events", "int", "events; also an attr of the events group", required=False)
 ATTR_SPECS: tuple[Attr, ...] = (
     Attr("format_version", "int", f"sample-file format, {FORMAT_VERSION}"),
     Attr("eventkubric_version", "str", "package version that wrote the file"),
@@ -113,12 +113,13 @@ ATTR_SPECS: tuple[Attr, ...] = (
     Attr("contrast_threshold_neg", "float", "log intensity"),
     Attr("dataset_seed", "int", "the dataset's seed", required=False),
     Attr("attempt", "int", "retry number the seed belongs to", required=False),
-    NUM_EVENTS,
+    Attr("num_events", "int", "events; also an attr of the events group", required=False),
     Attr("stored_bytes", "json", "bytes on disk per group", required=False),
     Attr("timings", "json", "s per stage", required=False),
     Attr("content_sha256", "json", "digest per dataset", required=False),
 )
 ATTRS = tuple(a.name for a in ATTR_SPECS if a.required)
+ATTR = SimpleNamespace(**{a.name: a.name for a in ATTR_SPECS})  # attr names: h5.attrs[ATTR.fps]; a typo raises
 
 
 def annotation_key(name: str) -> str:

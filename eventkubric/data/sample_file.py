@@ -13,6 +13,7 @@ import numpy as np
 
 from eventkubric.contract.event_window import EventWindow
 from eventkubric.contract.sample_file import REGENERATE
+from eventkubric.contract.schema import ATTR
 from eventkubric.contract.schema import (EVENT_FIELDS, EVENT_T, FRAME_TIMESTAMPS, MS_TO_IDX, TRACK_POINTS,
                                          TRACK_VISIBLE)
 from eventkubric.errors import SampleError
@@ -44,8 +45,8 @@ def read_meta(h5: h5py.File, path: Path) -> SampleMeta:
         raise SampleError(f"{path}: missing {', '.join(missing)} required by the data contract; {REGENERATE}")
     timestamps = np.asarray(h5[FRAME_TIMESTAMPS.key][:], dtype=np.int64)
     points = h5[TRACK_POINTS.key]
-    meta = SampleMeta(path=path, height=int(h5.attrs["height"]), width=int(h5.attrs["width"]),
-                      num_frames=int(h5.attrs["num_frames"]), fps=float(h5.attrs["fps"]),
+    meta = SampleMeta(path=path, height=int(h5.attrs[ATTR.height]), width=int(h5.attrs[ATTR.width]),
+                      num_frames=int(h5.attrs[ATTR.num_frames]), fps=float(h5.attrs[ATTR.fps]),
                       timestamps=timestamps, num_events=int(h5[EVENT_T.key].shape[0]),
                       num_tracks=int(points.shape[0]))
     if len(timestamps) != meta.num_frames or points.shape[1:] != (meta.num_frames, 2):

@@ -15,6 +15,7 @@ import h5py
 import numpy as np
 
 from eventkubric.contract.sample_file import open_sample
+from eventkubric.contract.schema import ATTR
 from eventkubric.contract.schema import (ANNOTATIONS, ATTRS, CAMERA_K, CAMERA_POSES, DEPTH, EVENT_FIELDS, FIELDS,
                                          FRAME_PASSES, FRAME_TIMESTAMPS, GROUPS, MS_TO_IDX, OBJECT_IS_DYNAMIC,
                                          OBJECT_POSES, RGB, SEGMENTATION, TRACK_POINTS, TRACK_QUERIES,
@@ -45,7 +46,7 @@ class SampleReport:
 
 def _kept_annotations(h5: h5py.File, report: SampleReport) -> tuple[str, ...]:
     try:
-        return tuple(json.loads(h5.attrs["config"])["output"]["annotations"])
+        return tuple(json.loads(h5.attrs[ATTR.config])["output"]["annotations"])
     except (KeyError, TypeError, ValueError):
         report.problems.append("attr 'config' is not the JSON of a Config with output.annotations")
         return ANNOTATIONS
@@ -119,7 +120,7 @@ def _check_events(h5: h5py.File, sizes: dict[str, int], report: SampleReport) ->
 
 
 def _check_frames(h5: h5py.File, sizes: dict[str, int], num_objects: int, report: SampleReport) -> None:
-    fps = float(h5.attrs.get("fps", 0) or 0)
+    fps = float(h5.attrs.get(ATTR.fps, 0) or 0)
     stamps = h5[FRAME_TIMESTAMPS.key][:]
     report.frames = len(stamps)
     if fps > 0 and np.abs(stamps - np.arange(len(stamps)) * 1e6 / fps).max(initial=0) > 1.0:
@@ -192,7 +193,7 @@ def check_sample(path: str | Path) -> SampleReport:
     try:
         report.size_bytes = report.path.stat().st_size
         with open_sample(report.path) as h5:
-            report.split = str(h5.attrs.get("split", ""))
+            report.split = str(h5.attrs.get(ATTR.split, ""))
             sizes = _check_structure(h5, report)
             if report.problems:
                 return report

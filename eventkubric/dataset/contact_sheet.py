@@ -16,7 +16,7 @@ import numpy as np
 from eventkubric.atomic import atomic_path
 from eventkubric.contract.event_window import EventWindow
 from eventkubric.contract.sample_file import open_sample
-from eventkubric.contract.schema import FRAME_TIMESTAMPS, RGB, TRACK_POINTS, TRACK_VISIBLE
+from eventkubric.contract.schema import ATTR, FRAME_TIMESTAMPS, RGB, TRACK_POINTS, TRACK_VISIBLE
 from eventkubric.dataset.preview import draw_tracks, event_image, track_colours
 
 COLUMNS = 2
@@ -27,7 +27,7 @@ TRACKS = 12
 
 def _cell(path: Path, scale: int) -> np.ndarray:
     with open_sample(path) as h5:
-        height, width = int(h5.attrs["height"]), int(h5.attrs["width"])
+        height, width = int(h5.attrs[ATTR.height]), int(h5.attrs[ATTR.width])
         stamps = h5[FRAME_TIMESTAMPS.key][:]
         last = min(TRACK_FRAMES, len(stamps) - 1)
         events = event_image(EventWindow(h5), int(stamps[0]), int(stamps[1]), height, width)
@@ -45,7 +45,7 @@ def _cell(path: Path, scale: int) -> np.ndarray:
 def write_contact_sheet(paths: list[Path], out: Path) -> tuple[int, int]:
     """Write the PNG for `paths` (all of one image size); returns its (height, width)."""
     with open_sample(paths[0]) as h5:
-        height, width = int(h5.attrs["height"]), int(h5.attrs["width"])
+        height, width = int(h5.attrs[ATTR.height]), int(h5.attrs[ATTR.width])
     scale = max(1, CELL_PX // min(height, width))
     cells = [_cell(p, scale) for p in paths]
     cells += [np.zeros_like(cells[0])] * (-len(cells) % COLUMNS)

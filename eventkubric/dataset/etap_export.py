@@ -22,6 +22,7 @@ from eventkubric.atomic import partial_path, remove_stale_partials
 from eventkubric.contract.etap_time import (ETAP_DURATION_S, ETAP_FRAMES, RASTER_OFFSET, exported_event_ns,
                                             time_scale)
 from eventkubric.contract.sample_file import open_sample
+from eventkubric.contract.schema import ATTR
 from eventkubric.contract.schema import (BACKWARD_FLOW, DEPTH, EVENT_FIELDS, EVENT_T, FORWARD_FLOW, FRAMES,
                                          NORMALS, OBJECT_COORDINATES, RGB, SEGMENTATION, TRACK_POINTS,
                                          TRACK_VISIBLE)
@@ -78,23 +79,23 @@ def export_sample(source: Path, folder: Path, map_time: bool, per_file: int) -> 
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
     with open_sample(source) as h5:
-        fps = float(h5.attrs["fps"])
+        fps = float(h5.attrs[ATTR.fps])
         scale = time_scale(fps, map_time)
         tracks = write_annotations(h5, tmp)
         write_frames(h5, tmp)
         events = write_events(h5, tmp, scale, per_file)
         metadata = {
-            "source": str(source), "index": int(h5.attrs["index"]), "seed": int(h5.attrs["seed"]),
-            "split": str(h5.attrs["split"]), "width": int(h5.attrs["width"]),
-            "height": int(h5.attrs["height"]), "num_frames": int(h5.attrs["num_frames"]), "fps": fps,
+            "source": str(source), "index": int(h5.attrs[ATTR.index]), "seed": int(h5.attrs[ATTR.seed]),
+            "split": str(h5.attrs[ATTR.split]), "width": int(h5.attrs[ATTR.width]),
+            "height": int(h5.attrs[ATTR.height]), "num_frames": int(h5.attrs[ATTR.num_frames]), "fps": fps,
             "num_events": events, "num_tracks": tracks,
-            "contrast_threshold_pos": float(h5.attrs["contrast_threshold_pos"]),
-            "contrast_threshold_neg": float(h5.attrs["contrast_threshold_neg"]),
+            "contrast_threshold_pos": float(h5.attrs[ATTR.contrast_threshold_pos]),
+            "contrast_threshold_neg": float(h5.attrs[ATTR.contrast_threshold_neg]),
             "raster_offset_px": RASTER_OFFSET,
             "time_base": {"mapped_to_etap": map_time, "scale": scale,
                           "frame_time_s": f"k*{ETAP_DURATION_S}/{ETAP_FRAMES - 1}" if map_time else f"k/{fps}",
                           "event_t_unit": "ns"},
-            "etap_usable": tracks > ETAP_MIN_TRACKS and int(h5.attrs["num_frames"]) == ETAP_FRAMES,
+            "etap_usable": tracks > ETAP_MIN_TRACKS and int(h5.attrs[ATTR.num_frames]) == ETAP_FRAMES,
         }
     write_json_atomic(tmp / "metadata.json", metadata)
     shutil.rmtree(folder, ignore_errors=True)

@@ -17,6 +17,7 @@ import numpy as np
 
 from eventkubric.contract.event_window import EventWindow
 from eventkubric.contract.sample_file import open_sample
+from eventkubric.contract.schema import ATTR
 from eventkubric.contract.schema import (EVENT_P, EVENT_X, EVENT_Y, FRAME_TIMESTAMPS, RGB, TRACK_POINTS,
                                          TRACK_VISIBLE)
 from eventkubric.errors import InputError
@@ -60,7 +61,7 @@ def draw_tracks(image: np.ndarray, points: np.ndarray, visible: np.ndarray, fram
 
 def preview_frames(h5: h5py.File, scale: int, tail: int, max_tracks: int,
                    with_rgb: bool) -> Iterator[np.ndarray]:
-    height, width = int(h5.attrs["height"]), int(h5.attrs["width"])
+    height, width = int(h5.attrs[ATTR.height]), int(h5.attrs[ATTR.width])
     stamps = h5[FRAME_TIMESTAMPS.key][:]
     count = h5[TRACK_POINTS.key].shape[0]
     chosen = np.linspace(0, count - 1, min(max_tracks, count))
@@ -95,8 +96,8 @@ def write_preview(sample: Path, out: Path, scale: int = 0, tail: int = 5, max_tr
     if suffix not in (".mp4", ".gif"):
         raise InputError(f"preview output '{out}' must end in .mp4 or .gif")
     with open_sample(sample) as h5:
-        fps = float(h5.attrs["fps"])
-        scale = scale or max(1, 256 // min(int(h5.attrs["height"]), int(h5.attrs["width"])))
+        fps = float(h5.attrs[ATTR.fps])
+        scale = scale or max(1, 256 // min(int(h5.attrs[ATTR.height]), int(h5.attrs[ATTR.width])))
         out.parent.mkdir(parents=True, exist_ok=True)
         tmp = out.with_name(f".{out.stem}.tmp{suffix}")
         options = {"fps": fps, "macro_block_size": 1, "quality": 8} if suffix == ".mp4" else \

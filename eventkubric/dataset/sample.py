@@ -14,6 +14,7 @@ from typing import Any, Iterable
 import h5py
 
 from eventkubric.atomic import atomic_path
+from eventkubric.contract.schema import ATTR
 from eventkubric.errors import SampleError
 
 SAMPLES_DIR = "samples"
@@ -102,7 +103,7 @@ def pack(work: h5py.File, target: str | Path, drop: Iterable[str], attrs: dict[s
                     work.copy(group[name], dest, name=name)
         for key, value in attrs.items():
             out.attrs[key] = value
-        out.attrs["stored_bytes"] = json.dumps(stored_bytes(out), sort_keys=True)
+        out.attrs[ATTR.stored_bytes] = json.dumps(stored_bytes(out), sort_keys=True)
 
 
 def publish(packed: str | Path, root: str | Path, index: int) -> Path:

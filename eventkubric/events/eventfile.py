@@ -9,7 +9,7 @@ import numpy as np
 
 from eventkubric.contract import h5io
 from eventkubric.contract.conventions import EVENT_DTYPE
-from eventkubric.contract.schema import EVENT_FIELDS, EVENTS, MS_TO_IDX, NUM_EVENTS
+from eventkubric.contract.schema import ATTR, EVENT_FIELDS, EVENTS, MS_TO_IDX
 from eventkubric.errors import InputError
 
 DEFAULT_CHUNK = 1 << 18  # events per HDF5 chunk and per write
@@ -79,7 +79,7 @@ class EventWriter:
         tail = max(t_end // 1000 + 1 - self._next_ms, 0) if t_end >= 0 else 0
         entries = np.concatenate([*self._ms_to_idx, np.full(tail, self.count, dtype=np.int64)])
         self.group.create_dataset(MS_TO_IDX.name, data=entries.astype(MS_TO_IDX.dtype))
-        self.group.attrs[NUM_EVENTS.name] = self.count
+        self.group.attrs[ATTR.num_events] = self.count
         return self.count
 
     def __enter__(self) -> EventWriter:

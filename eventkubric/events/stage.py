@@ -9,6 +9,7 @@ import h5py
 import numpy as np
 
 from eventkubric.config import EventsConfig
+from eventkubric.contract.schema import ATTR
 from eventkubric.errors import InputError
 from eventkubric.events.esim import EventSimulator
 from eventkubric.events.eventarray import empty_events
@@ -61,6 +62,6 @@ def write_events(frames_iter: Iterable[tuple[int, np.ndarray]], h5file: h5py.Fil
     except BaseException:
         del h5file[writer.group.name]
         raise
-    h5file.attrs["contrast_threshold_pos"] = simulator.c_pos
-    h5file.attrs["contrast_threshold_neg"] = simulator.c_neg
+    h5file.attrs[ATTR.contrast_threshold_pos] = simulator.c_pos
+    h5file.attrs[ATTR.contrast_threshold_neg] = simulator.c_neg
     return count

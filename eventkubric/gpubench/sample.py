@@ -18,7 +18,7 @@ from typing import Any
 import h5py
 
 from eventkubric.config import load_config, load_settings, settings_from_dict
-from eventkubric.contract.schema import FRAMES
+from eventkubric.contract.schema import ATTR, FRAMES
 from eventkubric.dataset.checks import check_sample
 from eventkubric.gpubench.runner import Skip, Target, has_bpy
 from eventkubric.stages import SampleKey, StageClock, run_chain, upsample_to_pack
@@ -64,12 +64,12 @@ def sample_check(target: Target) -> tuple[dict[str, Any], list[str]]:
         clock = StageClock()
         clock.enter("copy")
         with h5py.File(work, "r+") as h5:
-            stored = json.loads(h5.attrs["config"])
+            stored = json.loads(h5.attrs[ATTR.config])
             cfg, _ = settings_from_dict(stored)
             cfg.upsample.device = target.device.type
-            key = SampleKey(int(h5.attrs["seed"]), 0)
-            attrs = {"index": 0, "seed": key.seed, "dataset_seed": cfg.dataset.seed, "attempt": 0,
-                     "split": "train", "config": json.dumps(stored, sort_keys=True)}
+            key = SampleKey(int(h5.attrs[ATTR.seed]), 0)
+            attrs = {ATTR.index: 0, ATTR.seed: key.seed, ATTR.dataset_seed: cfg.dataset.seed, ATTR.attempt: 0,
+                     ATTR.split: "train", ATTR.config: json.dumps(stored, sort_keys=True)}
             stages = upsample_to_pack(h5, packed, attrs, target.device.type, clock)
             run_chain(stages, h5[FRAMES], cfg, key, clock)
         report = check_sample(packed)

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 
 from eventkubric.atomic import atomic_path
 from eventkubric.config import Config, add_config_arguments, settings_from_args
+from eventkubric.contract.schema import ATTR
 from eventkubric.errors import ConfigError, DatasetError
 from eventkubric.runtime import Runtime, with_runtime
 from eventkubric.stages import Render, SampleKey, Scene, Simulate, StageClock, run_chain
@@ -39,8 +40,8 @@ def render_scene_file(cfg: Config, runtime: Runtime, seed: int, final: Path,
     key, clock = SampleKey(seed, 0), StageClock()
     spec = run_chain([Scene()], key, cfg, key, clock)
     with atomic_path(final) as partial, h5py.File(partial, "w") as h5file:
-        h5file.attrs.update({"seed": seed, "index": 0,
-                             "config": json.dumps(with_runtime(cfg.to_dict(), runtime), sort_keys=True)})
+        h5file.attrs.update({ATTR.seed: seed, ATTR.index: 0,
+                             ATTR.config: json.dumps(with_runtime(cfg.to_dict(), runtime), sort_keys=True)})
         render = Render(h5file, runtime.render.threads, preview_dir=preview_dir)
         run_chain([Simulate(), render], spec, cfg, key, clock)
     return spec, {**render.timings, "scene_and_simulate_s": clock.timings["scene"] + clock.timings["simulate"]}

@@ -11,6 +11,7 @@ import numpy as np
 
 from eventkubric.contract import h5io
 from eventkubric.contract.conventions import frame_timestamps
+from eventkubric.contract.schema import ATTR
 from eventkubric.contract.schema import (CAMERA, CAMERA_K, CAMERA_POSES, FRAME_PASSES, FRAME_TIMESTAMPS, FRAMES,
                                          OBJECT_ASSET_ID, OBJECT_IS_DYNAMIC, OBJECT_POSES, OBJECT_SCALE, OBJECTS)
 from eventkubric.errors import InputError
@@ -43,8 +44,8 @@ class FrameWriter:
                                                                      dtype=OBJECT_IS_DYNAMIC.dtype))
         objects.create_dataset(OBJECT_SCALE.name, data=np.array([o.scale for o in spec.objects],
                                                                 dtype=OBJECT_SCALE.dtype))
-        h5file.attrs.update({"fps": float(spec.fps), "num_frames": T, "width": W, "height": H,
-                             "camera_motion": spec.camera.motion})
+        h5file.attrs.update({ATTR.fps: float(spec.fps), ATTR.num_frames: T, ATTR.width: W, ATTR.height: H,
+                             ATTR.camera_motion: spec.camera.motion})
 
     def write(self, k: int, arrays: dict[str, np.ndarray]) -> None:
         """Store every contract pass of frame k."""
