@@ -31,7 +31,8 @@ from eventkubric.dataset.sample import STAGE_LOG, WORK_DIR, publish, sample_name
 from eventkubric.errors import EventKubricError, RenderError, SampleError, SimulationError
 from eventkubric.native_output import native_output_to
 from eventkubric.runtime import Runtime, with_runtime
-from eventkubric.stages import SampleKey, StageClock, run_chain, scene_to_render, upsample_to_pack
+from eventkubric.stages import (SampleKey, StageClock, run_chain, sample_attrs, scene_to_render,
+                                upsample_to_pack)
 
 # Errors that belong to one seed (a scene that cannot be placed, a crashed render): worth another seed.
 # Any other EventKubricError (config, assets, weights, contract) is the user's to fix and stops the run.
@@ -98,8 +99,7 @@ def build_sample(job: SampleJob, seed: int, attempt: int, work: Path) -> tuple[P
     packed = work / "packed.h5"
     settings = json.dumps(with_runtime(cfg.to_dict(), job.runtime), sort_keys=True)
     with h5py.File(work / "work.h5", "w") as h5:
-        attrs = {ATTR.index: job.index, ATTR.seed: seed, ATTR.dataset_seed: cfg.dataset.seed, ATTR.attempt: attempt,
-                 ATTR.split: job.split, ATTR.config: settings}
+        attrs = sample_attrs(key, cfg, attempt, job.split, settings)
         stages = [*scene_to_render(h5, job.threads),
                   *upsample_to_pack(h5, packed, attrs, job.runtime.events.device, clock)]
         run_chain(stages, key, cfg, key, clock)

@@ -227,6 +227,12 @@ class Pack:
         return self.target
 
 
+def sample_attrs(key: SampleKey, cfg: Config, attempt: int, split: str, settings: str) -> dict[str, Any]:
+    """The sample's own attrs that `Pack` writes beside the stages' (`settings`: the config attr's JSON)."""
+    return {ATTR.index: key.index, ATTR.seed: key.seed, ATTR.dataset_seed: cfg.dataset.seed,
+            ATTR.attempt: attempt, ATTR.split: split, ATTR.config: settings}
+
+
 def scene_to_render(h5: h5py.File, threads: int = 0, **render_options: Any) -> list[Stage]:
     """Stages 1-3 into `h5` (`eventkubric render`, the benches' renders)."""
     return [Scene(), Simulate(), Render(h5, threads, **render_options)]

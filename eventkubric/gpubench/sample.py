@@ -21,7 +21,7 @@ from eventkubric.config import load_config, load_settings, settings_from_dict
 from eventkubric.contract.schema import ATTR, FRAMES
 from eventkubric.dataset.checks import check_sample
 from eventkubric.gpubench.runner import Skip, Target, has_bpy
-from eventkubric.stages import SampleKey, StageClock, run_chain, upsample_to_pack
+from eventkubric.stages import SampleKey, StageClock, run_chain, sample_attrs, upsample_to_pack
 
 # (preset, frames, Cycles samples): a few frames are enough to time the per-interval stages
 KEYFRAMES = {False: ("eventkubric", 5, 16), True: ("smoke", 3, None)}
@@ -68,8 +68,7 @@ def sample_check(target: Target) -> tuple[dict[str, Any], list[str]]:
             cfg, _ = settings_from_dict(stored)
             cfg.upsample.device = target.device.type
             key = SampleKey(int(h5.attrs[ATTR.seed]), 0)
-            attrs = {ATTR.index: 0, ATTR.seed: key.seed, ATTR.dataset_seed: cfg.dataset.seed, ATTR.attempt: 0,
-                     ATTR.split: "train", ATTR.config: json.dumps(stored, sort_keys=True)}
+            attrs = sample_attrs(key, cfg, 0, "train", json.dumps(stored, sort_keys=True))
             stages = upsample_to_pack(h5, packed, attrs, target.device.type, clock)
             run_chain(stages, h5[FRAMES], cfg, key, clock)
         report = check_sample(packed)
