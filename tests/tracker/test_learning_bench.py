@@ -8,7 +8,7 @@ import numpy as np
 import torch
 
 from eventkubric import cli
-from eventkubric.bench.learning import METRICS, QUICK
+from eventkubric.bench.learning import METRICS, QUICK, _dataset
 from eventkubric.contract.layout import read_split
 from eventkubric.tracker.evaluate import constant_velocity, zero_motion
 
@@ -26,6 +26,9 @@ def test_quick_learning_bench_trains_on_generated_data_and_plots(tmp_path, monke
         train = {i for i, _ in read_split(root, f"learning_train_{size}")}
         assert len(train) == size and not train & test
     assert [c["train_samples"] for c in result["curve"]] == list(QUICK.sizes)
+    item = _dataset(root, "learning_test", QUICK, 0, False)[0]  # as the bench scores it
+    assert item["representations"].shape[0] == QUICK.frames
+    assert item["num_events"][0] > 0  # the lead-in frames give the first tracked step events to read
     for name in METRICS:
         for point in result["curve"]:
             assert 0 <= point[name]["min"] <= point[name]["mean"] <= point[name]["max"] <= 1
