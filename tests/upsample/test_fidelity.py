@@ -4,7 +4,7 @@ import numpy as np
 
 from eventkubric.bench.fidelity import (MIN_DENSE_FACTOR, SCENES, VARIANTS, _scene_config, keyframes_from_dense,
                                         render_clip, run_fidelity)
-from eventkubric.bench.fidelity_metrics import event_fidelity, time_histogram
+from eventkubric.bench.fidelity_metrics import event_fidelity, reverses_polarity, tenth_ratios, time_histogram
 from eventkubric.events.eventarray import make_events
 
 KEYS = np.array([0, 800, 1600])
@@ -19,6 +19,20 @@ def _events(t, x, p):
 def test_time_histogram_bins_each_event_inside_its_interval():
     events = _events([50, 150, 800, 850, 1600], [0] * 5, [1] * 5)  # an event at a keyframe ends its interval
     assert time_histogram(events, KEYS).tolist() == [0.4, 0.2, 0, 0, 0, 0, 0, 0.4]
+
+
+def test_reversals_are_counted_per_pixel_in_time_order():
+    events = _events([10, 20, 30, 40, 50, 60], [0, 1, 0, 0, 1, 1], [1, 1, -1, -1, 1, -1])
+    assert reverses_polarity(events, 2).tolist() == [False, False, True, False, False, True]
+
+
+def test_tenth_ratios_locate_a_late_burst_in_the_reversing_events():
+    truth = _events([40 + 80 * k for k in range(10)], [0] * 10, [1, -1] * 5)  # one per tenth, all reversing
+    late = _events([40 + 80 * k for k in range(8)] + [770, 790], [0] * 10, [1, -1] * 5)  # tenths 8, 9 -> 9
+    ratios = tenth_ratios(late, truth, KEYS, 1)
+    assert ratios["tenth_ratio"] == [1.0] * 8 + [0.0, 2.0]
+    assert ratios["tenth_ratio_reversing"] == [None] + [1.0] * 7 + [0.0, 2.0]  # a pixel's first event continues
+    assert ratios["tenth_ratio_continuing"] == [1.0] + [None] * 9 and ratios["reversing_share"] == 0.9
 
 
 def test_identical_streams_score_perfectly_and_shifted_ones_do_not():
