@@ -35,7 +35,6 @@ from eventkubric.tracker.train import train
 from eventkubric.tracker.variants import build_tracker
 
 METRICS = {"delta_avg": "average_pts_within_thresh", "AJ": "average_jaccard", "OA": "occlusion_accuracy"}
-REPO = Path(__file__).resolve().parents[1]
 
 
 @dataclass(frozen=True)
@@ -64,7 +63,7 @@ QUICK = Plan(sizes=(1, 2), test=1, seeds=(0,), steps=6, frames=6, lead_frames=2,
 
 def data_root(quick: bool) -> Path:
     default = Path.home() / ".cache" / "eventkubric" / ("learning-quick-8f" if quick else "learning-16f")
-    return Path(os.environ.get("EVENTKUBRIC_LEARNING_DATA", default))
+    return Path(os.environ.get("EVENTKUBRIC_LEARNING_DATA", default)).absolute()  # as the caller's cwd reads it
 
 
 def generate(root: Path, plan: Plan) -> float:
@@ -73,7 +72,7 @@ def generate(root: Path, plan: Plan) -> float:
     started = time.perf_counter()
     done = subprocess.run([sys.executable, "-m", "eventkubric", "gen", "--preset", "smoke", "--set",
                            f"render.num_frames={plan.frames + plan.lead_frames}", "--num-samples", str(count), "--out", str(root),
-                           "--workers", "1", "--no-progress"], cwd=REPO, capture_output=True, text=True)
+                           "--workers", "1", "--no-progress"], capture_output=True, text=True)
     if done.returncode != 0:
         last = (done.stderr.strip().splitlines() or ["no output"])[-1]
         raise DatasetError(f"bench learning: generating {count} samples in {root} failed ({last})")

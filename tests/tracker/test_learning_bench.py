@@ -8,7 +8,7 @@ import numpy as np
 import torch
 
 from eventkubric import cli
-from eventkubric.bench.learning import METRICS, QUICK, _dataset
+from eventkubric.bench.learning import METRICS, QUICK, _dataset, data_root
 from eventkubric.contract.layout import read_split
 from eventkubric.tracker.evaluate import constant_velocity, zero_motion
 
@@ -50,3 +50,10 @@ def test_constant_velocity_extrapolates_the_first_two_steps_from_the_query():
     assert visible.all()
     still, _ = zero_motion({"queries": queries, "tracks": tracks})
     assert np.allclose(still[0, :, 0].numpy(), [10.0, 20.0])
+
+
+def test_a_relative_data_folder_is_the_callers(tmp_path, monkeypatch):
+    """gen runs in a subprocess; the folder it is handed must be the one the user named from their cwd."""
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("EVENTKUBRIC_LEARNING_DATA", "data/learning")
+    assert data_root(quick=False) == tmp_path / "data" / "learning"
