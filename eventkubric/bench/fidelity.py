@@ -43,7 +43,8 @@ SCENES = (("linear", 0, ["scene.camera.linear_probability=1"]),
           ("panning", 0, ["scene.camera.linear_probability=0"]),
           ("dynamic", 1, ["scene.camera.linear_probability=1", "scene.dynamic_objects=[3, 3]"]))
 # variant -> upsample keys; the one that matches UpsampleConfig's defaults is reported as "default"
-VARIANTS = {"rife_midpoint": {"interpolator": "rife", "rife_mode": "midpoint"},
+VARIANTS = {"rife_midpoint": {"interpolator": "rife", "rife_mode": "midpoint", "rife_blend": "visibility"},
+            "rife_midpoint_time_blend": {"interpolator": "rife", "rife_mode": "midpoint", "rife_blend": "time"},
             "exact": {"interpolator": "exact"},
             "rife_per_frame": {"interpolator": "rife", "rife_mode": "per_frame"},
             "flow": {"interpolator": "flow"},

@@ -34,6 +34,9 @@ DENOISE_QUALITIES = ("high", "balanced", "fast")
 ENVIRONMENTS = ("procedural", "hdri")
 INTERPOLATORS = ("exact", "rife", "flow", "linear")  # upsample.registry maps each to its class
 RIFE_MODES = ("midpoint", "per_frame")
+# how midpoint mode weights its two warped frames: by the network's visibility mask carried to each t
+# (Super SloMo), or by time alone; docs/upsample.md, "Where in the interval"
+RIFE_BLENDS = ("visibility", "time")
 RIFE_SCALES = (0.25, 0.5, 1.0, 2.0, 4.0)  # pyramid scales the HDv3 flow network is run at
 
 
@@ -191,10 +194,12 @@ class UpsampleConfig:
     batch_size: int = 4
     rife_scale: float = 1.0  # RIFE flow-pyramid scale: 1 as trained, 2 finer (small images), 0.5 coarser
     rife_mode: str = "midpoint"  # midpoint: one network pass per interval | per_frame: one per frame
+    rife_blend: str = "visibility"  # midpoint mode's weights of its two warped frames (RIFE_BLENDS)
     threads: int = 1  # torch threads of the interpolator, fixed: its output depends on the count
 
     def check(self, key: str) -> None:
         check_choice(f"{key}.rife_mode", self.rife_mode, RIFE_MODES)
+        check_choice(f"{key}.rife_blend", self.rife_blend, RIFE_BLENDS)
         check_choice(f"{key}.rife_scale", self.rife_scale, RIFE_SCALES)
         check_choice(f"{key}.interpolator", self.interpolator, INTERPOLATORS)
         check_positive(f"{key}.max_motion_px", self.max_motion_px)

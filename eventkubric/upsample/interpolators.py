@@ -9,7 +9,10 @@
     error at t = 0.05, 0.02-0.25 px at t = 0.25, under 0.1 px at t = 0.5). The motion
     V = F_0.5->1 - F_0.5->0 and the visibility mask are carried along V to each t (`motion_at`), frame 0
     is sampled at -t V, frame 1 at (1 - t) V, and the two are weighted by time and visibility,
-    (1-t) v0 : t (1-v0) (as in Super SloMo).
+    (1-t) v0 : t (1-v0) (as in Super SloMo), or with `rife_blend = "time"` by time alone, (1-t) : t.
+    Where the mask is not 0.5 on a pixel both frames see, the visibility weights move that pixel's
+    cross-fade towards one end of the interval, and with it the change between the two frames' render
+    noise, whose events then crowd the last (or first) tenth.
     The frames are exact at t = 0 and 1, smooth in t (no frame-to-frame flicker to turn into spurious
     events) and cost one network pass per interval instead of one per frame. The refinement U-Net's
     residual is a tone-domain correction for t = 0.5 only, so this mode does not use it.
@@ -128,6 +131,7 @@ class RifeInterpolator:
         self.device = torch_device(cfg.device, "upsample.device")
         self.scale = cfg.rife_scale
         self.mode = cfg.rife_mode
+        self.blend = cfg.rife_blend
         self.net = net or _network(self.device)
         self._midpoint: tuple[FramePair, Tensor, Tensor] | None = None  # pair, motion, visibility
 
@@ -174,8 +178,11 @@ class RifeInterpolator:
         b = t.shape[0]
         dt = 0.5 - t
         motion_t = motion_at(motion.expand(b, -1, -1, -1), dt)
-        visible0 = backward_warp(visible.expand(b, -1, -1, -1), dt * motion_t)
-        weight0 = (1 - t) * visible0 / ((1 - t) * visible0 + t * (1 - visible0)).clamp_min(1e-12)
+        if self.blend == "time":
+            weight0 = 1 - t
+        else:
+            visible0 = backward_warp(visible.expand(b, -1, -1, -1), dt * motion_t)
+            weight0 = (1 - t) * visible0 / ((1 - t) * visible0 + t * (1 - visible0)).clamp_min(1e-12)
         warped0 = backward_warp(lin0.expand(b, -1, -1, -1), -t * motion_t)
         warped1 = backward_warp(lin1.expand(b, -1, -1, -1), (1 - t) * motion_t)
         return warped0 * weight0 + warped1 * (1 - weight0)

@@ -24,3 +24,15 @@ def test_swapping_the_frames_and_reversing_time_gives_the_same_frames(rife_net, 
     swapped = rife(FramePair(occluding_pair.radiance1, occluding_pair.radiance0), [1 - t for t in TIMES])
     log_error = np.abs(np.log(forward + 1e-3) - np.log(swapped + 1e-3))
     assert log_error.max() < 1e-3
+
+
+def test_time_blend_cross_fades_by_time_alone(rife_net):
+    """With rife_blend = "time" a flat pair (warping cannot change it) becomes exactly (1 - t) A + t B, so
+    the change between the two frames is spread evenly over the interval, whatever the network's mask."""
+    flat0, flat1 = np.full((32, 32, 3), 0.2, np.float32), np.full((32, 32, 3), 0.4, np.float32)
+    pair = FramePair(flat0, flat1)
+    frames = RifeInterpolator(UpsampleConfig(device="cpu", rife_blend="time"), net=rife_net)(pair, TIMES)
+    expected = np.array([0.2 + 0.2 * t for t in TIMES], np.float32)[:, None, None, None]
+    assert np.abs(frames - expected).max() < 1e-6
+    by_mask = RifeInterpolator(UpsampleConfig(device="cpu"), net=rife_net)(pair, TIMES)
+    assert by_mask.min() >= 0.2 - 1e-6 and by_mask.max() <= 0.4 + 1e-6  # a convex combination either way
