@@ -4,13 +4,18 @@ A native crash (a glibc heap abort, a segfault in Blender or torch, the OOM kill
 the command with a bare abort message and no hint of where; run in a child, it ends with one line naming
 the stage the child was in and the signal (NativeCrashError, exit status 1). The child prints and exits
 exactly as the command would in this process, so output and exit status are unchanged otherwise.
+On Linux the child also ends when its parent does (a `kill PID` of the command, a job scheduler's
+SIGKILL): it would otherwise go on rendering, orphaned, for as long as the command would have run.
 """
 
 from __future__ import annotations
 
 import argparse
+import ctypes
 import importlib
 import multiprocessing as mp
+import os
+import signal
 import sys
 from typing import Callable
 
@@ -19,7 +24,21 @@ from eventkubric.generate import crash
 from eventkubric.generate.child import prepare_child
 
 
-def _child(module_name: str, args: argparse.Namespace, stage_buffer, guard: Callable) -> None:
+PR_SET_PDEATHSIG = 1  # prctl(2): the signal this process gets when the thread that forked it ends
+
+
+def end_with_parent(parent: int) -> None:
+    """Have the kernel send SIGTERM when the parent dies (Linux; elsewhere nothing), and end now if it
+    already has. The parent starts the child from its main thread, which lives as long as the command."""
+    if not sys.platform.startswith("linux"):
+        return
+    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    if os.getppid() != parent:
+        os._exit(1)
+
+
+def _child(module_name: str, args: argparse.Namespace, stage_buffer, guard: Callable, parent: int) -> None:
+    end_with_parent(parent)
     prepare_child()
     crash.attach(stage_buffer)
     sys.exit(guard(lambda: int(importlib.import_module(module_name).run(args) or 0)))
@@ -29,7 +48,7 @@ def run_isolated(module_name: str, args: argparse.Namespace, prog: str, guard: C
     """`module.run(args)` in a spawned child under `guard` (the CLI's error-to-one-line wrapper)."""
     ctx = mp.get_context("spawn")
     stage = crash.new_stage_buffer(ctx)
-    process = ctx.Process(target=_child, args=(module_name, args, stage, guard))
+    process = ctx.Process(target=_child, args=(module_name, args, stage, guard, os.getpid()))
     process.start()
     try:
         process.join()
