@@ -104,6 +104,18 @@ def _differences(old: dict, new: dict, prefix: str = "") -> list[str]:
     return out
 
 
+def with_added_keys(stored: dict, defaults: dict) -> dict:
+    """`stored` with every key it lacks taken from `defaults`: a config key added since the dataset was made
+    has a default that reproduces what came before it, so the dataset is still the same one."""
+    out = dict(stored)
+    for key, value in defaults.items():
+        if key not in out:
+            out[key] = value
+        elif isinstance(out[key], dict) and isinstance(value, dict):
+            out[key] = with_added_keys(out[key], value)
+    return out
+
+
 def check_existing(root: Path, cfg: Config, num_samples: int, overwrite: bool) -> None:
     """Refuse a folder holding something else, or a dataset made with different settings."""
     if not root.exists():
@@ -119,6 +131,7 @@ def check_existing(root: Path, cfg: Config, num_samples: int, overwrite: bool) -
     stored = {key: manifest.get(key) for key in wanted}
     if isinstance(stored["config"], dict):  # a manifest from before the Runtime split lists its keys too
         stored["config"] = split_runtime(stored["config"])[0]
+        stored["config"] = with_added_keys(stored["config"], json.loads(json.dumps(identity(Config(), 0)["config"])))
     diff = _differences(stored, wanted)
     if diff:
         raise DatasetError(f"'{root}' was made with different settings ({'; '.join(diff[:3])}"
