@@ -45,6 +45,8 @@ SCENES = (("linear", 0, ["scene.camera.linear_probability=1"]),
 # variant -> upsample keys; the one that matches UpsampleConfig's defaults is reported as "default"
 VARIANTS = {"rife_midpoint": {"interpolator": "rife", "rife_mode": "midpoint", "rife_blend": "visibility"},
             "rife_midpoint_time_blend": {"interpolator": "rife", "rife_mode": "midpoint", "rife_blend": "time"},
+            "rife_midpoint_scale2": {"interpolator": "rife", "rife_mode": "midpoint", "rife_scale": 2.0},
+            "rife_midpoint_scale4": {"interpolator": "rife", "rife_mode": "midpoint", "rife_scale": 4.0},
             "exact": {"interpolator": "exact"},
             "rife_per_frame": {"interpolator": "rife", "rife_mode": "per_frame"},
             "flow": {"interpolator": "flow"},
