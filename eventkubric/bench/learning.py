@@ -5,11 +5,13 @@ rendered-geometry tracks; 16 frames per sample, tracked at the last 12, a shorte
 24) and cached, so a rerun only trains (gen resumes). The first `lead_frames` frames are not tracked: an
 item's representation at a step holds the events before it, so a step at frame 0 would hold none and its
 queries would read an empty stack (the eventkubric protocol tracks the last frames). Its first `test` samples are the held-out test set;
-the training sets are the next 8, 16, 32 and 128 samples, none of which is in the test set. The default
+the training sets are the next 8, 32 and 128 samples, none of which is in the test set. The default
 tracker (`train_tiny`, variant "etap_style") is trained with one fixed step budget on each, once per
 seed, and scored on the test set as `evaluate` scores (TAP-Vid delta_avg, AJ, OA at 256x256) beside zero
 motion and constant velocity from the ground truth's first two steps. `quick` (for the suite) uses 1 and
-2 training samples, 1 test sample, 6 tracked frames and a few steps. The data folder is
+2 training samples, 1 test sample, 6 tracked frames and a few steps. A positive control trains the same
+tracker on clips of moving Gaussian spots (`MovingSpotsDataset`), which any working training path learns,
+and scores it on held-out clips beside the same baselines. The data folder is
 $EVENTKUBRIC_LEARNING_DATA (default ~/.cache/eventkubric/learning[-quick]); `write_figure` plots the curve.
 """
 
@@ -31,6 +33,7 @@ from eventkubric.tracker.checkpoint import load_checkpoint
 from eventkubric.tracker.config import load_tracker_config
 from eventkubric.tracker.etap_model import etap_predictions
 from eventkubric.tracker.evaluate import BASELINES, evaluate, tracker_predictions
+from eventkubric.tracker.synthetic import MovingSpotsDataset
 from eventkubric.tracker.train import train
 from eventkubric.tracker.variants import build_tracker
 
@@ -49,6 +52,9 @@ class Plan:
     events: int = 20_000  # events per representation
     etap_size: int = 0  # also train the published model (small, ETAP_OVERRIDES) on this many samples; 0: no
     etap_steps: int = 0
+    control_clips: int = 0  # also train on this many moving-spot clips (the positive control); 0: no
+    control_size: int = 64  # their width and height
+    control_steps: int = 0
 
 
 # the published model at a CPU size (4 virtual tracks, 2 refinement iterations in training), with the
@@ -56,9 +62,11 @@ class Plan:
 # own initialisation at batch 1
 ETAP_OVERRIDES = ("model.variant=etap", "model.stride=4", "model.num_virtual_tracks=4", "model.train_iterations=2",
                   "train.lr=5e-4", "train.lr_batch=32")
+CONTROL_SPOTS = 8  # spots per control clip, one track on each
 FULL = Plan(sizes=(8, 32, 128), test=32, seeds=(0, 1), steps=600, frames=12, lead_frames=4, etap_size=8,
-            etap_steps=150)
-QUICK = Plan(sizes=(1, 2), test=1, seeds=(0,), steps=6, frames=6, lead_frames=2, etap_size=1, etap_steps=2)
+            etap_steps=150, control_clips=256, control_steps=1000)
+QUICK = Plan(sizes=(1, 2), test=1, seeds=(0,), steps=6, frames=6, lead_frames=2, etap_size=1, etap_steps=2,
+             control_clips=2, control_size=32, control_steps=2)
 
 
 def data_root(quick: bool) -> Path:
@@ -99,24 +107,49 @@ def _headline(scores: dict) -> dict[str, float]:
     return {name: scores[key] for name, key in METRICS.items()}
 
 
-def train_and_score(root: Path, plan: Plan, size: int, seed: int, work: Path, steps: int | None = None,
-                    overrides: tuple[str, ...] = ()) -> dict:
-    """Train on learning_train_<size> with `seed` for `steps` (default plan.steps) steps; the test set's
-    headline metrics. The published model is scored as ETAP scores it (6 iterations, visible above 0.8)."""
-    steps = steps or plan.steps
-    cfg = load_tracker_config("train_tiny", [f"train.steps={steps}", f"train.seed={seed}",
-                                             f"train.checkpoint_every={steps}", f"train.log_every={max(1, steps // 10)}",
-                                             *overrides])
-    run = work / f"{cfg.model.variant}_n{size}_seed{seed}_steps{steps}"
+def _config(steps: int, seed: int, overrides: tuple[str, ...] = ()):
+    return load_tracker_config("train_tiny", [f"train.steps={steps}", f"train.seed={seed}",
+                                              f"train.checkpoint_every={steps}", f"train.log_every={max(1, steps // 10)}",
+                                              *overrides])
+
+
+def _fit_and_score(cfg, train_set, test_set, run: Path) -> dict:
+    """Train `cfg` on `train_set` in `run`; the headline metrics on `test_set` and the baselines there.
+    The published model is scored as ETAP scores it (6 iterations, visible above 0.8)."""
     started = time.perf_counter()
-    train(cfg, _dataset(root, f"learning_train_{size}", plan, seed, cfg.data.twins), run, progress=False)
+    train(cfg, train_set, run, progress=False)
     seconds = time.perf_counter() - started
     model = build_tracker(cfg.model)
     model.load_state_dict(load_checkpoint(run / "checkpoints" / "last.pt")["model"])
     predict = etap_predictions if cfg.model.variant == "etap" else tracker_predictions
-    result = evaluate(model, _dataset(root, "learning_test", plan, 0, False), predict=predict)
+    result = evaluate(model, test_set, predict=predict)
     return {"model": _headline(result["model"]), "train_seconds": round(seconds, 1),
             "baselines": {name: _headline(result[name]) for name in BASELINES}}
+
+
+def train_and_score(root: Path, plan: Plan, size: int, seed: int, work: Path, steps: int | None = None,
+                    overrides: tuple[str, ...] = ()) -> dict:
+    """Train on learning_train_<size> with `seed` for `steps` (default plan.steps) steps, score on the test set."""
+    cfg = _config(steps or plan.steps, seed, overrides)
+    run = work / f"{cfg.model.variant}_n{size}_seed{seed}_steps{cfg.train.steps}"
+    return _fit_and_score(cfg, _dataset(root, f"learning_train_{size}", plan, seed, cfg.data.twins),
+                          _dataset(root, "learning_test", plan, 0, False), run)
+
+
+def train_control(plan: Plan, work: Path) -> dict:
+    """The positive control: the same tracker on moving spots (synthetic.MovingSpotsDataset), scored on
+    held-out clips. Beating zero motion here and not on the generated data locates the difficulty in the data."""
+    cfg = _config(plan.control_steps, 0)
+
+    def spots(count: int, seed: int, twins: bool):
+        return MovingSpotsDataset(num_samples=count, num_steps=plan.frames, height=plan.control_size,
+                                  width=plan.control_size, num_tracks=CONTROL_SPOTS, num_blobs=CONTROL_SPOTS,
+                                  seed=seed, twins=twins)
+
+    result = _fit_and_score(cfg, spots(plan.control_clips, 0, cfg.data.twins), spots(plan.test, 1, False),
+                            work / "control")
+    return {"train_clips": plan.control_clips, "size": plan.control_size, "steps": plan.control_steps,
+            "spots": CONTROL_SPOTS, **result}
 
 
 def summarise(runs: list[dict]) -> dict:
@@ -144,6 +177,8 @@ def run_plan(plan: Plan, root: Path, work: Path) -> dict:
         etap = train_and_score(root, plan, plan.etap_size, 0, work, plan.etap_steps, ETAP_OVERRIDES)
         result["etap"] = {"train_samples": plan.etap_size, "steps": plan.etap_steps, "overrides": list(ETAP_OVERRIDES),
                           **etap["model"], "train_seconds": etap["train_seconds"]}
+    if plan.control_clips:
+        result["control"] = train_control(plan, work)
     return result
 
 

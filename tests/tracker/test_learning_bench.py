@@ -36,6 +36,11 @@ def test_quick_learning_bench_trains_on_generated_data_and_plots(tmp_path, monke
     assert set(result["baselines"]) == {"zero_motion", "constant_velocity"}
     etap = result["etap"]  # the published model, trained at a small size and scored like the others
     assert etap["train_samples"] == QUICK.etap_size and all(0 <= etap[name] <= 1 for name in METRICS)
+    control = result["control"]  # the positive control: moving spots, scored beside its own baselines
+    assert (control["train_clips"], control["steps"]) == (QUICK.control_clips, QUICK.control_steps)
+    assert set(control["baselines"]) == {"zero_motion", "constant_velocity"}
+    assert all(0 <= control["model"][name] <= 1 for name in METRICS)
+    assert control["baselines"]["zero_motion"] != result["baselines"]["zero_motion"]  # not the generated test set
 
 
 def test_constant_velocity_extrapolates_the_first_two_steps_from_the_query():

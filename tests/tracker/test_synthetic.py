@@ -1,11 +1,13 @@
-"""The synthetic moving-blobs items: tracks follow the texture, twins are exact time inversions."""
+"""The synthetic moving-blobs and moving-spots items: tracks follow the content, twins are exact time inversions."""
 
 import numpy as np
 import pytest
 import torch
 
 from eventkubric.tracker.feature_sampling import sample_features
-from eventkubric.tracker.synthetic import MovingBlobsDataset, rotate_points
+from eventkubric.tracker.synthetic import MovingBlobsDataset, MovingSpotsDataset, rotate_points
+
+KINDS = [MovingBlobsDataset, MovingSpotsDataset]
 
 
 def test_items_follow_the_loader_contract():
@@ -20,9 +22,10 @@ def test_items_follow_the_loader_contract():
     assert torch.allclose(item["queries"][:, 1:], item["tracks"][q_t, n])
 
 
-def test_visible_track_points_keep_their_brightness():
+@pytest.mark.parametrize("kind", KINDS)
+def test_visible_track_points_keep_their_brightness(kind):
     """Brightness constancy: the texture under a visible track point is the same at every step."""
-    ds = MovingBlobsDataset(num_steps=10, num_tracks=40, seed=3)
+    ds = kind(num_steps=10, num_tracks=40, seed=3)
     scene, tracks, visible, _ = ds.scene(0)
     values = np.stack([scene.intensity(tracks[t], float(t)) for t in range(10)])
     for n in range(40):
@@ -32,9 +35,10 @@ def test_visible_track_points_keep_their_brightness():
     assert np.abs(tracks[-1] - tracks[0]).max() > 5.0
 
 
+@pytest.mark.parametrize("kind", KINDS)
 @pytest.mark.parametrize("k", [0, 1, 3])
-def test_twin_is_the_rotated_time_inversion(k):
-    ds = MovingBlobsDataset(num_steps=7, num_tracks=10, height=32, width=24, twins=True, twin_rotation=k)
+def test_twin_is_the_rotated_time_inversion(k, kind):
+    ds = kind(num_steps=7, num_tracks=10, height=32, width=24, twins=True, twin_rotation=k)
     item = ds[0]
     rep, twin_rep = item["representations"], item["twin_representations"]
     last = 6
@@ -56,3 +60,12 @@ def test_rotate_points_four_quarter_turns_is_identity():
     xy = np.random.default_rng(0).uniform(0, 30, (5, 2))
     assert np.allclose(rotate_points(xy, 4, 31, 17), xy)
     assert np.allclose(rotate_points(rotate_points(xy, 1, 31, 17), 3, 17, 31), xy)
+
+
+def test_spot_tracks_sit_on_their_spots():
+    """Each track stays within its 1 px offset of a spot's brightness peak: the image is bright there."""
+    ds = MovingSpotsDataset(num_steps=8, num_tracks=16, num_blobs=4, height=48, width=48, seed=2)
+    scene, tracks, visible, _ = ds.scene(0)
+    values = np.stack([scene.intensity(tracks[t], float(t)) for t in range(8)])
+    assert values[visible].min() > np.exp(-2.0 / (2 * scene.sigma ** 2)) - 1e-9
+    assert np.abs(tracks[-1] - tracks[0]).max() > 3.0
