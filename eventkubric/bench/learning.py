@@ -215,7 +215,12 @@ def write_figure(result: dict, path: str | Path) -> None:
         ax.set_xlabel("training samples")
         ax.set_title(name)
     axes[0].legend(fontsize=7)
-    fig.suptitle(f"{result['plan']['steps']} steps per run, {result['plan']['test']} held-out samples", fontsize=9)
+    title = f"{result['plan']['steps']} steps per run, {result['plan']['test']} held-out samples"
+    if "control" in result:
+        control = result["control"]
+        title += (f"; control (moving spots, {control['steps']} steps): delta_avg {control['model']['delta_avg']:.3f}"
+                  f" vs zero motion {control['baselines']['zero_motion']['delta_avg']:.3f}")
+    fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
