@@ -17,7 +17,6 @@ from __future__ import annotations
 import copy
 import json
 import os
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -32,6 +31,7 @@ from eventkubric.config.loader import merge_into
 from eventkubric.config.settings import Config, config_from_dict, load_config
 from eventkubric.contract.schema import FRAMES
 from eventkubric.events.stage import events_in_memory, simulator_from_config
+from eventkubric.generate.isolated import run_tied
 from eventkubric.upsample.stream import upsample_frames
 
 THRESHOLDS = (0.2, 0.2)  # fixed contrast thresholds: only the upsampler's numerics vary
@@ -75,7 +75,7 @@ def _in_child(path: Path, cfg: Config, env: dict[str, str], out: Path) -> tuple[
     """`child` in a process started with `env` (as a pool worker is: passive OpenMP threads)."""
     code = "import sys; from eventkubric.bench.determinism import child; child(*sys.argv[1:])"
     env = dict(os.environ, OMP_WAIT_POLICY="PASSIVE", **env)
-    subprocess.run([sys.executable, "-c", code, str(path), cfg.to_json(), str(out)], check=True, env=env,
+    run_tied([sys.executable, "-c", code, str(path), cfg.to_json(), str(out)], check=True, env=env,
                    capture_output=True)
     with np.load(out) as data:
         return data["events"], float(data["seconds"])

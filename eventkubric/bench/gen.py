@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 import os
 import resource
-import subprocess
 import sys
 import tempfile
 import time
@@ -24,6 +23,7 @@ from eventkubric.contract import h5io  # noqa: F401  (Blosc filter)
 from eventkubric.contract.layout import list_samples
 from eventkubric.contract.schema import ATTR
 from eventkubric.generate.chain import STAGES
+from eventkubric.generate.isolated import run_tied
 
 POST_RENDER = ("upsample", "events", "tracks", "pack")
 PAPER_SAMPLES = 10_000
@@ -39,7 +39,7 @@ def measure(preset: str, num_samples: int, workers: int, root: Path) -> dict:
     command = [sys.executable, "-m", "eventkubric", "gen", "--num-samples", str(num_samples), "--out",
                str(root), "--preset", preset, "--workers", str(workers), "--no-progress"]
     cpu_before, start = _children_cpu_s(), time.perf_counter()
-    result = subprocess.run(command, capture_output=True, text=True, env=dict(os.environ, OMP_NUM_THREADS="1"))
+    result = run_tied(command, capture_output=True, text=True, env=dict(os.environ, OMP_NUM_THREADS="1"))
     wall = time.perf_counter() - start
     if result.returncode != 0:
         raise RuntimeError(f"eventkubric-gen failed for {preset} x{workers}: {result.stderr.strip()[-500:]}")

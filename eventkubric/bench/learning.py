@@ -18,7 +18,6 @@ $EVENTKUBRIC_LEARNING_DATA (default ~/.cache/eventkubric/learning[-quick]); `wri
 from __future__ import annotations
 
 import os
-import subprocess
 import sys
 import tempfile
 import time
@@ -29,6 +28,7 @@ import numpy as np
 import torch
 
 from eventkubric.errors import DatasetError
+from eventkubric.generate.isolated import run_tied
 from eventkubric.tracker.checkpoint import load_checkpoint
 from eventkubric.tracker.config import load_tracker_config
 from eventkubric.tracker.etap_model import etap_predictions
@@ -78,7 +78,7 @@ def generate(root: Path, plan: Plan) -> float:
     """Make (or complete) the dataset with `eventkubric gen`; returns the seconds it took."""
     count = plan.test + max(plan.sizes)
     started = time.perf_counter()
-    done = subprocess.run([sys.executable, "-m", "eventkubric", "gen", "--preset", "smoke", "--set",
+    done = run_tied([sys.executable, "-m", "eventkubric", "gen", "--preset", "smoke", "--set",
                            f"render.num_frames={plan.frames + plan.lead_frames}", "--num-samples", str(count), "--out", str(root),
                            "--workers", "1", "--no-progress"], capture_output=True, text=True)
     if done.returncode != 0:

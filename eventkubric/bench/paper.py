@@ -13,7 +13,6 @@ from __future__ import annotations
 import json
 import os
 import resource
-import subprocess
 import sys
 import tempfile
 import time
@@ -28,6 +27,7 @@ from eventkubric.contract.schema import ATTR
 from eventkubric.errors import InputError
 from eventkubric.generate.chain import (Render, SampleKey, Scene, Simulate, StageClock, run_chain, sample_attrs,
                                         tracks_to_pack)
+from eventkubric.generate.isolated import run_tied
 from eventkubric.generate.progress import read_stage_seconds
 from eventkubric.generate.task import apply_worker_environment
 
@@ -58,7 +58,7 @@ def make_sample(root: Path) -> dict:
                "--preset", PRESET, "--seed", str(SEED), "--workers", "1", "--no-progress"]
     cpu_before = _usage(resource.RUSAGE_CHILDREN)[0]
     start = time.perf_counter()
-    result = subprocess.run(command, capture_output=True, text=True)
+    result = run_tied(command, capture_output=True, text=True)
     wall = time.perf_counter() - start
     if result.returncode != 0:
         raise RuntimeError(f"eventkubric-gen failed: {result.stderr.strip()[-500:]}")

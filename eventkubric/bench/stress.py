@@ -29,6 +29,7 @@ import time
 from pathlib import Path
 
 from eventkubric.generate.crash import describe_exit
+from eventkubric.generate.isolated import run_tied
 
 VARIANTS: dict[str, dict[str, str]] = {
     "baseline": {},
@@ -92,7 +93,7 @@ def run_variant(variant: str, rounds: int, preset: str, timeout_s: float) -> dic
                "--preset", preset]
     start = time.perf_counter()
     try:
-        result = subprocess.run(command, env=env, capture_output=True, text=True, timeout=timeout_s)
+        result = run_tied(command, env=env, capture_output=True, text=True, timeout=timeout_s)
         ending, stdout, stderr = describe_exit(result.returncode), result.stdout, result.stderr
     except subprocess.TimeoutExpired as exc:
         ending = "timeout"

@@ -6,6 +6,7 @@ the stage the child was in and the signal (NativeCrashError, exit status 1). The
 exactly as the command would in this process, so output and exit status are unchanged otherwise.
 On Linux the child also ends when its parent does (a `kill PID` of the command, a job scheduler's
 SIGKILL): it would otherwise go on rendering, orphaned, for as long as the command would have run.
+`run_tied` gives the same to the subprocesses the benches start (`gen`, stress and determinism children).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import importlib
 import multiprocessing as mp
 import os
 import signal
+import subprocess
 import sys
 from typing import Callable
 
@@ -35,6 +37,13 @@ def end_with_parent(parent: int) -> None:
     ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
     if os.getppid() != parent:
         os._exit(1)
+
+
+def run_tied(command: list[str], **kwargs) -> subprocess.CompletedProcess:
+    """`subprocess.run(command, **kwargs)` whose child ends with this process: a bench killed while its
+    `gen` or stress child runs would otherwise leave that child working, orphaned."""
+    parent = os.getpid()
+    return subprocess.run(command, preexec_fn=lambda: end_with_parent(parent), **kwargs)
 
 
 def _child(module_name: str, args: argparse.Namespace, stage_buffer, guard: Callable, parent: int) -> None:

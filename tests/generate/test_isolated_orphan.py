@@ -1,5 +1,6 @@
-"""A command run in an isolated child (`render`, `bench`) must not outlive its parent: killed with
-SIGKILL, the parent can clean nothing up, and the child would go on rendering for the command's length."""
+"""A command run in an isolated child (`render`, `bench`), or a subprocess a bench starts (`gen`), must
+not outlive its parent: killed with SIGKILL, the parent can clean nothing up, and the child would go on
+rendering for the command's length."""
 
 from __future__ import annotations
 
@@ -19,6 +20,12 @@ from eventkubric.generate.isolated import run_isolated
 from tests.helpers.sleeper import unguarded
 sys.exit(run_isolated("tests.helpers.sleeper", argparse.Namespace(pid_file=sys.argv[1]), "sleeper", unguarded))
 """
+TIED = """
+import sys
+from eventkubric.generate.isolated import run_tied
+code = "import argparse, sys; from tests.helpers.sleeper import run; run(argparse.Namespace(pid_file=sys.argv[1]))"
+sys.exit(run_tied([sys.executable, "-c", code, sys.argv[1]]).returncode)
+"""
 
 
 def _alive(pid: int) -> bool:
@@ -31,9 +38,10 @@ def _alive(pid: int) -> bool:
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="parent-death signal is Linux's prctl")
-def test_the_isolated_child_ends_when_its_parent_is_killed(tmp_path):
+@pytest.mark.parametrize("parent_code", [PARENT, TIED], ids=["run_isolated", "run_tied"])
+def test_the_child_ends_when_its_parent_is_killed(tmp_path, parent_code):
     pid_file = tmp_path / "child.pid"
-    parent = subprocess.Popen([sys.executable, "-c", PARENT, str(pid_file)], cwd=REPO)
+    parent = subprocess.Popen([sys.executable, "-c", parent_code, str(pid_file)], cwd=REPO)
     try:
         deadline = time.monotonic() + 60
         while not pid_file.exists() or not pid_file.read_text():
