@@ -76,7 +76,7 @@ def _in_child(path: Path, cfg: Config, env: dict[str, str], out: Path) -> tuple[
     code = "import sys; from eventkubric.bench.determinism import child; child(*sys.argv[1:])"
     env = dict(os.environ, OMP_WAIT_POLICY="PASSIVE", **env)
     run_tied([sys.executable, "-c", code, str(path), cfg.to_json(), str(out)], check=True, env=env,
-                   capture_output=True)
+             capture_output=True)
     with np.load(out) as data:
         return data["events"], float(data["seconds"])
 

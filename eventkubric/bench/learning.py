@@ -30,7 +30,7 @@ import torch
 from eventkubric.errors import DatasetError
 from eventkubric.generate.isolated import run_tied
 from eventkubric.tracker.checkpoint import load_checkpoint
-from eventkubric.tracker.config import load_tracker_config
+from eventkubric.tracker.config import TrackerConfig, load_tracker_config
 from eventkubric.tracker.etap_model import etap_predictions
 from eventkubric.tracker.evaluate import BASELINES, evaluate, tracker_predictions
 from eventkubric.tracker.synthetic import MovingSpotsDataset
@@ -79,8 +79,8 @@ def generate(root: Path, plan: Plan) -> float:
     count = plan.test + max(plan.sizes)
     started = time.perf_counter()
     done = run_tied([sys.executable, "-m", "eventkubric", "gen", "--preset", "smoke", "--set",
-                           f"render.num_frames={plan.frames + plan.lead_frames}", "--num-samples", str(count), "--out", str(root),
-                           "--workers", "1", "--no-progress"], capture_output=True, text=True)
+                     f"render.num_frames={plan.frames + plan.lead_frames}", "--num-samples", str(count), "--out", str(root),
+                     "--workers", "1", "--no-progress"], capture_output=True, text=True)
     if done.returncode != 0:
         last = (done.stderr.strip().splitlines() or ["no output"])[-1]
         raise DatasetError(f"bench learning: generating {count} samples in {root} failed ({last})")
@@ -107,13 +107,14 @@ def _headline(scores: dict) -> dict[str, float]:
     return {name: scores[key] for name, key in METRICS.items()}
 
 
-def _config(steps: int, seed: int, overrides: tuple[str, ...] = ()):
+def _config(steps: int, seed: int, overrides: tuple[str, ...] = ()) -> TrackerConfig:
+    """`train_tiny` with this budget and seed, one checkpoint at the end and ten log rows."""
     return load_tracker_config("train_tiny", [f"train.steps={steps}", f"train.seed={seed}",
                                               f"train.checkpoint_every={steps}", f"train.log_every={max(1, steps // 10)}",
                                               *overrides])
 
 
-def _fit_and_score(cfg, train_set, test_set, run: Path) -> dict:
+def _fit_and_score(cfg: TrackerConfig, train_set, test_set, run: Path) -> dict:
     """Train `cfg` on `train_set` in `run`; the headline metrics on `test_set` and the baselines there.
     The published model is scored as ETAP scores it (6 iterations, visible above 0.8)."""
     started = time.perf_counter()

@@ -137,7 +137,7 @@ class SpotScene:
         return xy, visible
 
 
-def render_stack(scene: BlobScene, num_steps: int, channels: int, k: int = 0, inverted: bool = False,
+def render_stack(scene: BlobScene | SpotScene, num_steps: int, channels: int, k: int = 0, inverted: bool = False,
                  scale: float = 1.0) -> np.ndarray:
     """[T, C, H', W'] stacks of the scene, or of its time-inverted twin rotated by k quarter turns."""
     w, h = (scene.width, scene.height) if k % 2 == 0 else (scene.height, scene.width)
@@ -163,6 +163,8 @@ class MovingBlobsDataset(Dataset):
     (`twin_rotation` fixes it), `twin_time_index` [T] (the item step of each twin step) and `twin_rotation`
     (counter-clockwise quarter turns). Track k of the twin is track k of the item."""
 
+    scene_type = BlobScene  # built as scene_type(rng, width, height, num_blobs)
+
     def __init__(self, num_samples: int = 1, num_steps: int = 12, height: int = 32, width: int = 32,
                  num_tracks: int = 16, channels: int = 10, num_blobs: int = 3, seed: int = 0,
                  twins: bool = False, twin_rotation: int | None = None, query_steps: str = "first") -> None:
@@ -181,8 +183,6 @@ class MovingBlobsDataset(Dataset):
         if index not in self._cache:
             self._cache[index] = self._render(index)
         return self._cache[index]
-
-    scene_type = BlobScene
 
     def scene(self, index: int) -> tuple[BlobScene | SpotScene, np.ndarray, np.ndarray, np.random.Generator]:
         """The scene of item `index` with its tracks [T, N, 2] and visibility [T, N]."""
