@@ -4,8 +4,8 @@ A frame interpolator from video guesses the motion; here it is rendered. For tim
 1. the flow from time t back to frame k is made by forward-splatting -t * F_k->k+1 along t * F_k->k+1 with
    the depth z-buffer (`splat.forward_splat`: occlusion at silhouettes, not at grazing surfaces), and the
    flow to frame k+1 likewise from -(1 - t) * F_k+1->k;
-2. each keyframe is sampled at p + that flow with bicubic interpolation (clamped to the four nearest
-   samples, so no ringing): splatting colours directly blurs by a t-dependent amount, which the event
+2. each keyframe is sampled at p + that flow, sharply (`lanczos.sample_sharp`: Lanczos-3 at half-pixel
+   steps, then cubic, clamped to the four nearest samples, so no ringing): splatting colours directly blurs by a t-dependent amount, which the event
    simulator sees as contrast flicker. Next to an occluder (a neighbour of the sample lies on another
    surface) the z-buffered colour splat is used instead, so no foreground bleeds into the background;
 3. where both keyframes see the same surface the two samples are cross-faded by time, (1 - t) : t, which
@@ -28,38 +28,12 @@ from torch import Tensor
 from eventkubric.config.devices import torch_device
 from eventkubric.config.settings import UpsampleConfig
 from eventkubric.upsample.interpolators import FramePair
+from eventkubric.upsample.lanczos import oversample, pixel_grid, sample_sharp
 from eventkubric.upsample.splat import forward_splat, nearer
 
 SAME_SURFACE_DEPTH_CHANGE = 0.1  # relative; a larger change between the keyframes is another surface
 CROSSFADE_MAX_PX = 0.5  # pixels moving at most this far over the interval take the cross-fade ...
 WARP_MIN_PX = 1.0  # ... and from this far the warp (`bench fidelity`: see docs/upsample.md)
-
-
-def _grid(x: Tensor, y: Tensor, h: int, w: int) -> Tensor:
-    """Pixel positions [H,W] as grid_sample's [1,H,W,2] (align_corners=True)."""
-    return torch.stack((x * (2.0 / max(w - 1, 1)) - 1.0, y * (2.0 / max(h - 1, 1)) - 1.0), dim=-1)[None]
-
-
-def sample_sharp(image: Tensor, offset: Tensor, depth: Tensor, surface: Tensor,
-                 slack: Tensor) -> tuple[Tensor, Tensor]:
-    """[H,W,C] `image` sampled at p + offset(p) [H,W,2]: bicubic, clamped to the four neighbours' range.
-
-    Also returns where all four neighbours belong to the expected surface (their `depth` within `slack` of
-    `surface`); elsewhere the sample would mix in an occluder and the caller keeps the z-buffered splat.
-    """
-    h, w, _ = image.shape
-    x = torch.arange(w, device=image.device, dtype=image.dtype).view(1, w) + offset[..., 0]
-    y = torch.arange(h, device=image.device, dtype=image.dtype).view(h, 1) + offset[..., 1]
-    chw = torch.cat([image, depth[..., None]], -1).permute(2, 0, 1)[None]
-    cubic = F.grid_sample(chw[:, :-1], _grid(x, y, h, w), mode="bicubic", padding_mode="border",
-                          align_corners=True)
-    x0, y0 = torch.floor(x), torch.floor(y)
-    corners = torch.stack([F.grid_sample(chw, _grid(x0 + dx, y0 + dy, h, w), mode="nearest",
-                                         padding_mode="border", align_corners=True)
-                           for dx in (0, 1) for dy in (0, 1)])[:, 0]
-    sharp = torch.minimum(torch.maximum(cubic[0], corners[:, :-1].amin(0)), corners[:, :-1].amax(0))
-    clean = ((corners[:, -1] - surface).abs() <= slack).all(0)
-    return sharp.permute(1, 2, 0), clean
 
 
 def depth_change(depth: Tensor, flow: Tensor, other_depth: Tensor) -> Tensor:
@@ -73,7 +47,7 @@ def depth_change(depth: Tensor, flow: Tensor, other_depth: Tensor) -> Tensor:
     h, w = depth.shape
     x = torch.arange(w, device=depth.device, dtype=depth.dtype).view(1, w) + flow[..., 0]
     y = torch.arange(h, device=depth.device, dtype=depth.dtype).view(h, 1) + flow[..., 1]
-    there = F.grid_sample(other_depth[None, None], _grid(x, y, h, w), mode="nearest", padding_mode="border",
+    there = F.grid_sample(other_depth[None, None], pixel_grid(x, y, h, w), mode="nearest", padding_mode="border",
                           align_corners=True)[0, 0]
     change = there - depth
     same_surface = torch.isfinite(change) & (change.abs() <= SAME_SURFACE_DEPTH_CHANGE * depth)
@@ -108,6 +82,7 @@ class ExactFlowInterpolator:
         depth0, depth1 = tensor(pair.depth0), tensor(pair.depth1)
         change0, change1 = depth_change(depth0, flow0, depth1), depth_change(depth1, flow1, depth0)
         warp = warp_weight(flow0, flow1)
+        fine0, fine1 = oversample(img0), oversample(img1)
         out = []
         for t in fractions:
             # every surface at its depth at time t, so the two keyframes' splats compare like with like
@@ -115,8 +90,8 @@ class ExactFlowInterpolator:
             # colour and the flow from time t back to the keyframe, moved together through the z-buffer
             a = forward_splat(torch.cat([img0, -t * flow0], -1), flow0, depth0_t, t)
             b = forward_splat(torch.cat([img1, -(1 - t) * flow1], -1), flow1, depth1_t, 1 - t)
-            sample0 = self._resample(img0, depth0_t, a)
-            sample1 = self._resample(img1, depth1_t, b)
+            sample0 = self._resample(img0, fine0, depth0_t, a)
+            sample1 = self._resample(img1, fine1, depth1_t, b)
             use_a, use_b = nearer(a, b)
             both = a.covered & b.covered & ~use_a & ~use_b
             crossfade = (1 - t) * img0 + t * img1
@@ -127,8 +102,8 @@ class ExactFlowInterpolator:
         return np.stack(out)
 
     @staticmethod
-    def _resample(image: Tensor, depth: Tensor, splat) -> Tensor:
+    def _resample(image: Tensor, fine: Tensor, depth: Tensor, splat) -> Tensor:
         """The sharp sample where its neighbourhood is the splatted surface, else the splatted colour."""
         splatted, offset = splat.image[..., :3], splat.image[..., 3:]
-        sharp, clean = sample_sharp(image, offset, depth, splat.depth, splat.slack)
+        sharp, clean = sample_sharp(image, fine, offset, depth, splat.depth, splat.slack)
         return torch.where(clean[..., None], sharp, splatted)

@@ -7,7 +7,7 @@ import torch
 from eventkubric.bench.gpu.sliding_square import SQUARE_DEPTH, sliding_square
 from eventkubric.bench.interpolator_scores import doubled_pair, evaluate_interpolators
 from eventkubric.config.settings import UpsampleConfig
-from eventkubric.upsample.exact import sample_sharp
+from eventkubric.upsample.lanczos import oversample, sample_sharp
 from eventkubric.upsample.registry import make_interpolator
 from eventkubric.upsample.splat import forward_splat
 
@@ -40,8 +40,8 @@ def test_sharp_sampling_does_not_ring_past_its_neighbours():
     step = torch.zeros(8, 8, 1)
     step[:, 4:] = 1.0
     depth = torch.ones(8, 8)
-    out, clean = sample_sharp(step, torch.full((8, 8, 2), 0.3) * torch.tensor([1.0, 0.0]), depth, depth,
-                              torch.full((8, 8), 0.01))
+    out, clean = sample_sharp(step, oversample(step), torch.full((8, 8, 2), 0.3) * torch.tensor([1.0, 0.0]),
+                              depth, depth, torch.full((8, 8), 0.01))
     assert clean.all()
     assert out.min() >= 0.0 and out.max() <= 1.0
     assert torch.allclose(out[:, :3], torch.zeros(8, 3, 1)) and torch.allclose(out[:, 5:], torch.ones(8, 3, 1))

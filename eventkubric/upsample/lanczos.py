@@ -1,0 +1,76 @@
+"""Sharp resampling of a keyframe between its pixels: Lanczos-3 at half-pixel steps, then cubic.
+
+The `exact` interpolator samples each keyframe at p + (the flow from time t back to it). Every kernel blurs
+a sample taken between pixels, by an amount that depends on where it falls, and the event simulator sees
+that blur as contrast that dips and returns within each keyframe interval. Cubic interpolation straight
+from the pixels (torch's bicubic, a = -0.75) blurs most half-way between them. Here each keyframe is first
+oversampled 2x with Lanczos-3 (a 6-tap windowed sinc, near the ideal reconstruction; once per keyframe, at
+fixed half-pixel phases, so separable and cheap), and the cubic then only bridges half-pixel gaps. Against
+the dense render of `bench fidelity` this lowers the sub-frames' log-luminance error on every scene, at the
+cost of one cubic sample per pixel as before (docs/upsample.md, "Resampling").
+Samples are clamped to the range of their four nearest pixels, so the sinc's ringing never makes new
+extrema (nor negative radiance) at edges.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+
+LOBES = 3
+HALF_PIXEL_TAPS = tuple(range(1 - LOBES, LOBES + 1))  # samples i-2 .. i+3 make the value at i + 1/2
+
+
+def _half_pixel_weights(dtype: torch.dtype, device: torch.device) -> Tensor:
+    distance = 0.5 - torch.tensor(HALF_PIXEL_TAPS, dtype=torch.float64)
+    weights = torch.sinc(distance) * torch.sinc(distance / LOBES)
+    return (weights / weights.sum()).to(dtype=dtype, device=device)
+
+
+def _oversample_axis(image: Tensor, dim: int) -> Tensor:
+    """2n - 1 samples along `dim`: the originals at even indices, Lanczos-3 half-pixel values between
+    (the border repeated beyond the image)."""
+    n = image.shape[dim]
+    if n < 2:
+        return image
+    weights = _half_pixel_weights(image.dtype, image.device)
+    positions = torch.arange(n - 1, device=image.device)
+    half = sum(weight * image.index_select(dim, (positions + tap).clamp(0, n - 1))
+               for weight, tap in zip(weights, HALF_PIXEL_TAPS))
+    originals = image.narrow(dim, 0, n - 1)
+    interleaved = torch.stack([originals, half], dim + 1).flatten(dim, dim + 1)
+    return torch.cat([interleaved, image.narrow(dim, n - 1, 1)], dim)
+
+
+def oversample(image: Tensor) -> Tensor:
+    """[2H-1, 2W-1, C] `image` [H,W,C] at half-pixel spacing; the pixels themselves are kept exactly."""
+    return _oversample_axis(_oversample_axis(image, 0), 1)
+
+
+def pixel_grid(x: Tensor, y: Tensor, h: int, w: int) -> Tensor:
+    """Pixel positions [H,W] as grid_sample's [1,H,W,2] (align_corners=True)."""
+    return torch.stack((x * (2.0 / max(w - 1, 1)) - 1.0, y * (2.0 / max(h - 1, 1)) - 1.0), dim=-1)[None]
+
+
+def sample_sharp(image: Tensor, fine: Tensor, offset: Tensor, depth: Tensor, surface: Tensor,
+                 slack: Tensor) -> tuple[Tensor, Tensor]:
+    """[H,W,C] `image` sampled at p + offset(p) [H,W,2], from `fine` = `oversample(image)` by cubic
+    interpolation, clamped to the range of the four nearest pixels of `image`.
+
+    Also returns where all four neighbours belong to the expected surface (their `depth` within `slack` of
+    `surface`); elsewhere the sample would mix in an occluder and the caller keeps the z-buffered splat.
+    """
+    h, w, _ = image.shape
+    x = torch.arange(w, device=image.device, dtype=image.dtype).view(1, w) + offset[..., 0]
+    y = torch.arange(h, device=image.device, dtype=image.dtype).view(h, 1) + offset[..., 1]
+    cubic = F.grid_sample(fine.permute(2, 0, 1)[None], pixel_grid(2 * x, 2 * y, *fine.shape[:2]), mode="bicubic",
+                          padding_mode="border", align_corners=True)[0]
+    chw = torch.cat([image, depth[..., None]], -1).permute(2, 0, 1)[None]
+    x0, y0 = torch.floor(x), torch.floor(y)
+    corners = torch.stack([F.grid_sample(chw, pixel_grid(x0 + dx, y0 + dy, h, w), mode="nearest",
+                                         padding_mode="border", align_corners=True)
+                           for dx in (0, 1) for dy in (0, 1)])[:, 0]
+    sharp = torch.minimum(torch.maximum(cubic, corners[:, :-1].amin(0)), corners[:, :-1].amax(0))
+    clean = ((corners[:, -1] - surface).abs() <= slack).all(0)
+    return sharp.permute(1, 2, 0), clean

@@ -1,0 +1,68 @@
+"""The keyframe resampler of `exact` against analytic images whose values between the pixels are known."""
+
+import math
+
+import pytest
+import torch
+import torch.nn.functional as F
+
+from eventkubric.upsample.lanczos import oversample, pixel_grid, sample_sharp
+
+SIZE = 48
+
+
+def _texture(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+    """A positive radiance of two oblique sinusoids at 0.18 and 0.33 cycles per pixel (Nyquist is 0.5):
+    the kind of fine texture a 64-pixel bench render carries."""
+    return 1.0 + 0.4 * torch.cos(2 * math.pi * (0.18 * x + 0.05 * y)) \
+        + 0.3 * torch.cos(2 * math.pi * (0.07 * x - 0.33 * y) + 1.0)
+
+
+def _pixels(shift: tuple[float, float] = (0.0, 0.0)) -> torch.Tensor:
+    ys, xs = torch.meshgrid(torch.arange(SIZE, dtype=torch.float64), torch.arange(SIZE, dtype=torch.float64),
+                            indexing="ij")
+    return _texture(xs + shift[0], ys + shift[1])[..., None]
+
+
+def _plain_bicubic(image: torch.Tensor, offset: torch.Tensor) -> torch.Tensor:
+    """What `exact` sampled with before: torch's bicubic straight from the pixels, clamped to the range of
+    the four nearest."""
+    x = torch.arange(SIZE, dtype=image.dtype).view(1, SIZE) + offset[..., 0]
+    y = torch.arange(SIZE, dtype=image.dtype).view(SIZE, 1) + offset[..., 1]
+    cubic = F.grid_sample(image.permute(2, 0, 1)[None], pixel_grid(x, y, SIZE, SIZE), mode="bicubic",
+                          padding_mode="border", align_corners=True)[0].permute(1, 2, 0)
+    x0, y0 = x.floor().long(), y.floor().long()
+    corners = torch.stack([image[(y0 + dy).clamp(0, SIZE - 1), (x0 + dx).clamp(0, SIZE - 1)]
+                           for dx in (0, 1) for dy in (0, 1)])
+    return torch.minimum(torch.maximum(cubic, corners.amin(0)), corners.amax(0))
+
+
+def test_oversampling_keeps_every_pixel_exactly():
+    image = _pixels()
+    fine = oversample(image)
+    assert fine.shape == (2 * SIZE - 1, 2 * SIZE - 1, 1)
+    assert torch.equal(fine[::2, ::2], image)
+
+
+@pytest.mark.parametrize("shift", [(0.5, 0.5), (0.25, -0.4), (1.3, 0.7)])
+def test_samples_between_pixels_are_closer_to_the_texture_than_bicubic(shift):
+    """Sampled at p + shift, the result must equal the texture there; the plain bicubic blurs fine texture
+    most half-way between pixels, the contrast dip the event simulator turned into early events."""
+    image, truth = _pixels(), _pixels(shift)
+    offset = torch.tensor(shift, dtype=image.dtype).expand(SIZE, SIZE, 2)
+    depth = torch.ones(SIZE, SIZE, dtype=image.dtype)
+    ours, clean = sample_sharp(image, oversample(image), offset, depth, depth, torch.full_like(depth, 0.01))
+    inner = (slice(6, -6), slice(6, -6))  # away from the repeated border
+    error = (ours - truth)[inner].abs().mean()
+    bicubic_error = (_plain_bicubic(image, offset) - truth)[inner].abs().mean()
+    assert clean.all()
+    assert error < 0.6 * bicubic_error
+    assert error < 0.025
+
+
+def test_whole_pixel_shifts_return_the_pixels():
+    image = _pixels()
+    offset = torch.tensor((2.0, -1.0), dtype=image.dtype).expand(SIZE, SIZE, 2)
+    depth = torch.ones(SIZE, SIZE, dtype=image.dtype)
+    ours, _ = sample_sharp(image, oversample(image), offset, depth, depth, torch.full_like(depth, 0.01))
+    assert torch.allclose(ours[2:-2, 2:-3], image[1:-3, 4:-1], atol=1e-12)
