@@ -21,6 +21,10 @@ class AssetError(EventKubricError):
     """An asset file is missing, unreadable or not a usable mesh/image."""
 
 
+class UnusableMeshError(AssetError):
+    """A mesh file reads but holds no solid to simulate: no triangles, non-finite or flat vertices."""
+
+
 class WeightsError(EventKubricError):
     """Network weights are missing or do not match the expected checkpoint."""
 

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from eventkubric.errors import AssetError
+from eventkubric.errors import AssetError, UnusableMeshError
 from eventkubric.scene.cache import cache_dir
 from eventkubric.scene.catalog import AssetRef, load_catalog
 from eventkubric.scene.collision import build_collision, hull_points
@@ -55,7 +55,7 @@ def _load_mesh_file(path: str) -> trimesh.Trimesh:
         raise AssetError(f"asset file '{path}' is not a readable mesh ({type(exc).__name__}: {exc}); "
                          "replace or remove it") from None
     if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
-        raise AssetError(f"asset file '{path}' holds no triangles; replace or remove it")
+        raise UnusableMeshError(f"asset file '{path}' holds no triangles; replace or remove it")
     return loaded
 
 
@@ -75,14 +75,14 @@ def _clean(mesh: trimesh.Trimesh, name: str,
     added to close holes get zeros.
     """
     if not np.all(np.isfinite(mesh.vertices)):
-        raise AssetError(f"asset '{name}' has non-finite vertex coordinates; fix or remove the file")
+        raise UnusableMeshError(f"asset '{name}' has non-finite vertex coordinates; fix or remove the file")
     mesh = trimesh.Trimesh(vertices=mesh.vertices, faces=mesh.faces, process=True)  # no UV seams
     mesh.merge_vertices()
     keep = mesh.nondegenerate_faces()
     mesh.update_faces(keep)
     mesh.remove_unreferenced_vertices()
     if len(mesh.faces) == 0 or np.min(mesh.extents) <= 0.0:
-        raise AssetError(f"asset '{name}' is flat or empty after cleaning; a solid mesh is needed")
+        raise UnusableMeshError(f"asset '{name}' is flat or empty after cleaning; a solid mesh is needed")
     if not mesh.is_watertight:
         trimesh.repair.fill_holes(mesh)
     before = mesh.faces.copy()

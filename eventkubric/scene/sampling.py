@@ -5,15 +5,21 @@ Pure apart from the asset cache: the same inputs give the same SceneSpec, bit fo
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 
 from eventkubric.config.settings import Config, SceneConfig
+from eventkubric.errors import AssetError, UnusableMeshError
 from eventkubric.scene.camera import sample_camera
 from eventkubric.scene.catalog import AssetRef, asset_pool
 from eventkubric.scene.materials import sample_environment, sample_material
 from eventkubric.scene.placement import position_range, random_quaternion, sample_position
-from eventkubric.scene.prepare import prepare_asset
+from eventkubric.scene.prepare import PreparedAsset, prepare_asset
 from eventkubric.scene.spec import ObjectSpec, SceneSpec
+
+log = logging.getLogger(__name__)
+MAX_DRAWS = 16  # draws of one object before a source that keeps giving unusable meshes is an error
 
 
 def _pick_asset(rng: np.random.Generator, pool: dict[str, tuple[AssetRef, ...]]) -> AssetRef:
@@ -21,6 +27,25 @@ def _pick_asset(rng: np.random.Generator, pool: dict[str, tuple[AssetRef, ...]])
     sources = sorted(pool)
     refs = pool[sources[int(rng.integers(len(sources)))]]
     return refs[int(rng.integers(len(refs)))]
+
+
+def _draw_usable_asset(rng: np.random.Generator, pool: dict[str, tuple[AssetRef, ...]]) -> PreparedAsset:
+    """The prepared asset of one draw; a mesh that ships unusable with pybullet_data is drawn again.
+
+    pybullet_data's random_urdfs/168/168.obj holds only NaN vertices (paper scene index 105 drew it and
+    failed). Drawing again from the same generator keeps every other scene as it was, bit for bit; the
+    user's own meshes still fail with their error, since only the user can fix them.
+    """
+    for _ in range(MAX_DRAWS):
+        ref = _pick_asset(rng, pool)
+        try:
+            return prepare_asset(ref)
+        except UnusableMeshError as exc:
+            if ref.source != "pybullet":
+                raise
+            log.warning("skipping %s, drawing another asset: %s", ref.asset_id, exc)
+    raise AssetError(f"{MAX_DRAWS} draws in a row gave unusable pybullet meshes; reinstall pybullet "
+                     f"(pip install --force-reinstall pybullet)")
 
 
 def spawn_box(scene: SceneConfig, is_dynamic: bool) -> tuple[tuple, tuple]:
@@ -36,7 +61,7 @@ def inward_velocity(rng: np.random.Generator, scene: SceneConfig, position) -> n
 
 def _sample_object(rng: np.random.Generator, cfg: Config, pool, index: int, is_dynamic: bool) -> ObjectSpec:
     scene = cfg.scene
-    asset = prepare_asset(_pick_asset(rng, pool))
+    asset = _draw_usable_asset(rng, pool)
     scale = float(rng.uniform(*scene.object_scale))
     rotation = random_quaternion(rng)
     material = sample_material(rng)
