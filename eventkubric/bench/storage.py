@@ -199,7 +199,7 @@ def loader_rate(path: Path, folder: Path, frames: int) -> float:
     (root / "splits").mkdir()
     os.link(path, root / "samples" / "sample_000000.h5")
     (root / "splits" / "train.txt").write_text("0\n" * 12)
-    dataset = EventKubricDataset(root, "train", num_steps=min(8, frames), num_events=20_000, num_bins=10)
+    dataset = EventKubricDataset(root, "train", num_steps=min(8, frames - 1), num_events=20_000, num_bins=10)
     return round(throughput(dataset, 2, 2)[1], 3)
 
 

@@ -176,6 +176,10 @@ class EventKubricDataset(torch.utils.data.Dataset):
             if frames[-1] >= meta.num_frames:
                 raise SampleError(f"{path}: has {meta.num_frames} frames, but the {self.protocol.name} protocol "
                                   f"tracks up to frame {frames[-1]}; lower num_steps, start_frame or frame_stride")
+            if frames[0] == 0:
+                raise SampleError(f"{path}: the {self.protocol.name} protocol's first step is frame 0, which no "
+                                  f"events precede, so its stack would be empty; use num_steps <= "
+                                  f"{meta.num_frames - 1} or start_frame >= 1")
             window = EventWindow(h5)
             ends = self.protocol.window_bounds(window, meta, frames, "left")
             windows = list(zip(np.maximum(ends - self.num_events, 0), ends))

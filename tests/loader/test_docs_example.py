@@ -11,7 +11,7 @@ DOC = Path(__file__).resolve().parents[2] / "docs" / "data.md"
 
 
 def test_usage_example_runs(make_root, capsys):
-    sample = random_sample(np.random.default_rng(0), 3000, 300, height=16, width=16, num_frames=24)
+    sample = random_sample(np.random.default_rng(0), 3000, 300, height=16, width=16, num_frames=25)
     root = make_root({0: sample, 1: sample}, (16, 16))
     code = re.search(r"```python\n(.*?)```", DOC.read_text(), re.S).group(1)
     exec(compile(code.replace("/path/to/EventKubric", str(root)), str(DOC), "exec"), {})

@@ -89,6 +89,15 @@ def test_too_few_frames_raise_sample_error(make_root):
         EventKubricDataset(root, "train")[0]
 
 
+@pytest.mark.parametrize("options", [{"num_steps": 12}, {"num_steps": 4, "start_frame": 0}])
+def test_a_first_step_at_frame_0_raises_sample_error(make_root, options):
+    """Frame 0 has no events before it: its stack would be all zeros, silently."""
+    root = make_root({0: dot_sample()}, (32, 32))
+    with pytest.raises(SampleError, match="first step is frame 0.*num_steps <= 11 or start_frame >= 1"):
+        EventKubricDataset(root, "train", **options)[0]
+    assert EventKubricDataset(root, "train", num_steps=11)[0]["num_events"].shape == (11,)
+
+
 @pytest.mark.parametrize("options, message", [
     ({"representation": "frames"}, "representation 'frames' is unknown"),
     ({"normalize": "max"}, "normalize 'max' is unknown"),

@@ -116,7 +116,7 @@ def test_published_model_trains_from_etaps_initialisation_with_the_papers_recipe
     cfg = tiny_config
     cfg.model.variant, cfg.model.num_virtual_tracks, cfg.model.train_iterations = "etap", 4, 2
     cfg.train.lr, cfg.train.lr_batch, cfg.train.steps, cfg.train.checkpoint_every = 5e-4, 32, 30, 1000
-    data = EventKubricDataset(generated_root, "train", num_steps=6, num_events=20_000, traj_per_sample=16,
+    data = EventKubricDataset(generated_root, "train", num_steps=5, num_events=20_000, traj_per_sample=16,
                               with_twin=True)
     train(cfg, data, tmp_path / "run", progress=False)
     log = read_log(tmp_path / "run")

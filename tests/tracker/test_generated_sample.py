@@ -7,7 +7,7 @@ from eventkubric.tracker.evaluate import evaluate
 from eventkubric.tracker.model import EtapStyleTracker
 from eventkubric.tracker.train import read_log, train
 
-OPTIONS = {"num_steps": 6, "num_events": 20_000, "traj_per_sample": 32}
+OPTIONS = {"num_steps": 5, "num_events": 20_000, "traj_per_sample": 32}  # 6 smoke frames; frame 0 has no events
 
 
 def test_tiny_tracker_overfits_a_generated_smoke_sample(generated_root, tiny_config, tmp_path):

@@ -19,7 +19,7 @@ ITEM_TRACKS = 100  # the smoke preset keeps 64 tracks per sample, so at least 36
 
 @pytest.fixture(scope="module")
 def padded_batch(generated_root):
-    data = EventKubricDataset(generated_root, "train", num_steps=6, num_events=20_000, traj_per_sample=ITEM_TRACKS)
+    data = EventKubricDataset(generated_root, "train", num_steps=5, num_events=20_000, traj_per_sample=ITEM_TRACKS)
     batch = default_collate([data[0]])
     real = int(batch["track_mask"].sum())
     assert 0 < real < ITEM_TRACKS  # the item really is padded
