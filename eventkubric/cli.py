@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import importlib.util
+import os
 import sys
 
 from eventkubric.errors import EventKubricError
@@ -81,6 +82,26 @@ def _guarded(call) -> int:
     except KeyboardInterrupt:
         print("eventkubric: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        _drop_stdout()
+        return 1
+
+
+def _drop_stdout() -> None:
+    """The reader of our stdout has gone (`| head`): send what is left to /dev/null, so that neither this
+    nor the interpreter's last flush prints a traceback."""
+    os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+
+
+def _exit(command) -> None:
+    """Exit with `command()`'s status, or 1 if the reader of stdout went away (as Python's docs advise)."""
+    try:
+        status = command()
+        sys.stdout.flush()
+    except BrokenPipeError:
+        _drop_stdout()
+        status = 1
+    sys.exit(status)
 
 
 def _report(exc: EventKubricError) -> int:
@@ -120,8 +141,8 @@ def gen_main(argv: list[str] | None = None) -> int:
 
 
 def entry() -> None:
-    sys.exit(main())
+    _exit(main)
 
 
 def gen_entry() -> None:
-    sys.exit(gen_main())
+    _exit(gen_main)
