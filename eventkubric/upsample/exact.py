@@ -82,7 +82,7 @@ class ExactFlowInterpolator:
         depth0, depth1 = tensor(pair.depth0), tensor(pair.depth1)
         change0, change1 = depth_change(depth0, flow0, depth1), depth_change(depth1, flow1, depth0)
         warp = warp_weight(flow0, flow1)
-        fine0, fine1 = oversample(img0), oversample(img1)
+        fine0, fine1 = (oversample(image.permute(2, 0, 1)[None]) for image in (img0, img1))
         out = []
         for t in fractions:
             # every surface at its depth at time t, so the two keyframes' splats compare like with like

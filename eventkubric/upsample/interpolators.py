@@ -8,7 +8,9 @@
     (with the published weights it degrades for t near 0 or 1: on a pure translation, about 0.6 px flow
     error at t = 0.05, 0.02-0.25 px at t = 0.25, under 0.1 px at t = 0.5). The motion
     V = F_0.5->1 - F_0.5->0 and the visibility mask are carried along V to each t (`motion_at`), frame 0
-    is sampled at -t V, frame 1 at (1 - t) V, and the two are weighted by time and visibility,
+    is sampled at -t V, frame 1 at (1 - t) V (sharply, `lanczos.backward_warp_sharp`: bilinear sampling
+    blurred the frames inside the interval, so their events came late), and the two are weighted by time
+    and visibility,
     (1-t) v0 : t (1-v0) (as in Super SloMo), or with `rife_blend = "time"` by time alone, (1-t) : t.
     Where the mask is not 0.5 on a pixel both frames see, the visibility weights move that pixel's
     cross-fade towards one end of the interval, and with it the change between the two frames' render
@@ -36,6 +38,7 @@ from torch import Tensor
 
 from eventkubric.config.devices import torch_device
 from eventkubric.config.settings import UpsampleConfig
+from eventkubric.upsample.lanczos import backward_warp_sharp, oversample
 from eventkubric.upsample.radiometry import LogToneMap
 from eventkubric.upsample.rife import RIFE, backward_warp
 from eventkubric.upsample.splat import forward_splat, nearer
@@ -133,7 +136,8 @@ class RifeInterpolator:
         self.mode = cfg.rife_mode
         self.blend = cfg.rife_blend
         self.net = net or _network(self.device)
-        self._midpoint: tuple[FramePair, Tensor, Tensor] | None = None  # pair, motion, visibility
+        self._midpoint: tuple[FramePair, Tensor, Tensor, Tensor, Tensor] | None = None  # pair, motion,
+        # visibility, both frames oversampled
 
     @torch.no_grad()
     def __call__(self, pair: FramePair, fractions: Sequence[float]) -> np.ndarray:
@@ -173,8 +177,8 @@ class RifeInterpolator:
     def _from_midpoint(self, pair: FramePair, lin0: Tensor, lin1: Tensor, t: Tensor) -> Tensor:
         """One network pass (both orders) per interval at t = 0.5; every frame from its motion and visibility."""
         if self._midpoint is None or self._midpoint[0] is not pair:
-            self._midpoint = (pair, *self._symmetric_midpoint(lin0, lin1))
-        _, motion, visible = self._midpoint
+            self._midpoint = (pair, *self._symmetric_midpoint(lin0, lin1), oversample(lin0), oversample(lin1))
+        _, motion, visible, fine0, fine1 = self._midpoint
         b = t.shape[0]
         dt = 0.5 - t
         motion_t = motion_at(motion.expand(b, -1, -1, -1), dt)
@@ -183,6 +187,6 @@ class RifeInterpolator:
         else:
             visible0 = backward_warp(visible.expand(b, -1, -1, -1), dt * motion_t)
             weight0 = (1 - t) * visible0 / ((1 - t) * visible0 + t * (1 - visible0)).clamp_min(1e-12)
-        warped0 = backward_warp(lin0.expand(b, -1, -1, -1), -t * motion_t)
-        warped1 = backward_warp(lin1.expand(b, -1, -1, -1), (1 - t) * motion_t)
+        warped0 = backward_warp_sharp(lin0, fine0, -t * motion_t)
+        warped1 = backward_warp_sharp(lin1, fine1, (1 - t) * motion_t)
         return warped0 * weight0 + warped1 * (1 - weight0)

@@ -1,6 +1,8 @@
 """Sharp resampling of a keyframe between its pixels: Lanczos-3 at half-pixel steps, then cubic.
 
-The `exact` interpolator samples each keyframe at p + (the flow from time t back to it). Every kernel blurs
+The `exact` interpolator samples each keyframe at p + (the flow from time t back to it), and midpoint RIFE
+samples it along the network's motion (`backward_warp_sharp`, which replaced bilinear sampling there: its
+blurred frames inside the interval made the network path's events come late). Every kernel blurs
 a sample taken between pixels, by an amount that depends on where it falls, and the event simulator sees
 that blur as contrast that dips and returns within each keyframe interval. Cubic interpolation straight
 from the pixels (torch's bicubic, a = -0.75) blurs most half-way between them. Here each keyframe is first
@@ -31,6 +33,7 @@ def _half_pixel_weights(dtype: torch.dtype, device: torch.device) -> Tensor:
 def _oversample_axis(image: Tensor, dim: int) -> Tensor:
     """2n - 1 samples along `dim`: the originals at even indices, Lanczos-3 half-pixel values between
     (the border repeated beyond the image)."""
+    dim %= image.ndim
     n = image.shape[dim]
     if n < 2:
         return image
@@ -44,33 +47,56 @@ def _oversample_axis(image: Tensor, dim: int) -> Tensor:
 
 
 def oversample(image: Tensor) -> Tensor:
-    """[2H-1, 2W-1, C] `image` [H,W,C] at half-pixel spacing; the pixels themselves are kept exactly."""
-    return _oversample_axis(_oversample_axis(image, 0), 1)
+    """[N,C,2H-1,2W-1] `image` [N,C,H,W] at half-pixel spacing; the pixels themselves are kept exactly."""
+    return _oversample_axis(_oversample_axis(image, -2), -1)
 
 
 def pixel_grid(x: Tensor, y: Tensor, h: int, w: int) -> Tensor:
-    """Pixel positions [H,W] as grid_sample's [1,H,W,2] (align_corners=True)."""
-    return torch.stack((x * (2.0 / max(w - 1, 1)) - 1.0, y * (2.0 / max(h - 1, 1)) - 1.0), dim=-1)[None]
+    """Pixel positions [..., H,W] as grid_sample's [B,H,W,2] (align_corners=True)."""
+    grid = torch.stack((x * (2.0 / max(w - 1, 1)) - 1.0, y * (2.0 / max(h - 1, 1)) - 1.0), dim=-1)
+    return grid if grid.ndim == 4 else grid[None]
+
+
+def nearest_corners(image: Tensor, x: Tensor, y: Tensor) -> Tensor:
+    """[4,B,C,H,W] the pixels of `image` [1 or B,C,H,W] at floor(x, y) + {0,1}^2 (borders repeated)."""
+    h, w = image.shape[-2:]
+    x0, y0 = torch.floor(x), torch.floor(y)
+    batch = pixel_grid(x0, y0, h, w).shape[0]
+    source = image.expand(batch, -1, -1, -1)
+    return torch.stack([F.grid_sample(source, pixel_grid(x0 + dx, y0 + dy, h, w), mode="nearest",
+                                      padding_mode="border", align_corners=True)
+                        for dx in (0, 1) for dy in (0, 1)])
+
+
+def warp_sharp(fine: Tensor, x: Tensor, y: Tensor, corners: Tensor) -> Tensor:
+    """[B,C,H,W] the image whose `oversample` is `fine` [1 or B,C,2H-1,2W-1] at positions (x, y) [B or 1,H,W],
+    by cubic interpolation, clamped to the range of `corners` (`nearest_corners` of the image there)."""
+    batch = corners.shape[1]
+    cubic = F.grid_sample(fine.expand(batch, -1, -1, -1), pixel_grid(2 * x, 2 * y, *fine.shape[-2:]),
+                          mode="bicubic", padding_mode="border", align_corners=True)
+    return torch.minimum(torch.maximum(cubic, corners.amin(0)), corners.amax(0))
+
+
+def backward_warp_sharp(image: Tensor, fine: Tensor, flow: Tensor) -> Tensor:
+    """[B,C,H,W] `image` [1,C,H,W] sampled at p + flow(p) ([B,2,H,W], pixels), sharply (`warp_sharp`;
+    `fine` = `oversample(image)`): what `rife.backward_warp` does bilinearly."""
+    h, w = image.shape[-2:]
+    x = torch.arange(w, device=image.device, dtype=image.dtype).view(1, 1, w) + flow[:, 0]
+    y = torch.arange(h, device=image.device, dtype=image.dtype).view(1, h, 1) + flow[:, 1]
+    return warp_sharp(fine, x, y, nearest_corners(image, x, y))
 
 
 def sample_sharp(image: Tensor, fine: Tensor, offset: Tensor, depth: Tensor, surface: Tensor,
                  slack: Tensor) -> tuple[Tensor, Tensor]:
-    """[H,W,C] `image` sampled at p + offset(p) [H,W,2], from `fine` = `oversample(image)` by cubic
-    interpolation, clamped to the range of the four nearest pixels of `image`.
+    """[H,W,C] `image` sampled at p + offset(p) [H,W,2] (`warp_sharp`; `fine` = its `oversample`, [1,C,...]).
 
     Also returns where all four neighbours belong to the expected surface (their `depth` within `slack` of
     `surface`); elsewhere the sample would mix in an occluder and the caller keeps the z-buffered splat.
     """
-    h, w, _ = image.shape
+    h, w, c = image.shape
     x = torch.arange(w, device=image.device, dtype=image.dtype).view(1, w) + offset[..., 0]
     y = torch.arange(h, device=image.device, dtype=image.dtype).view(h, 1) + offset[..., 1]
-    cubic = F.grid_sample(fine.permute(2, 0, 1)[None], pixel_grid(2 * x, 2 * y, *fine.shape[:2]), mode="bicubic",
-                          padding_mode="border", align_corners=True)[0]
-    chw = torch.cat([image, depth[..., None]], -1).permute(2, 0, 1)[None]
-    x0, y0 = torch.floor(x), torch.floor(y)
-    corners = torch.stack([F.grid_sample(chw, pixel_grid(x0 + dx, y0 + dy, h, w), mode="nearest",
-                                         padding_mode="border", align_corners=True)
-                           for dx in (0, 1) for dy in (0, 1)])[:, 0]
-    sharp = torch.minimum(torch.maximum(cubic, corners[:, :-1].amin(0)), corners[:, :-1].amax(0))
-    clean = ((corners[:, -1] - surface).abs() <= slack).all(0)
+    corners = nearest_corners(torch.cat([image, depth[..., None]], -1).permute(2, 0, 1)[None], x, y)[:, 0]
+    sharp = warp_sharp(fine, x, y, corners[:, None, :c])[0]
+    clean = ((corners[:, c] - surface).abs() <= slack).all(0)
     return sharp.permute(1, 2, 0), clean

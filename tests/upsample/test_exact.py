@@ -40,7 +40,7 @@ def test_sharp_sampling_does_not_ring_past_its_neighbours():
     step = torch.zeros(8, 8, 1)
     step[:, 4:] = 1.0
     depth = torch.ones(8, 8)
-    out, clean = sample_sharp(step, oversample(step), torch.full((8, 8, 2), 0.3) * torch.tensor([1.0, 0.0]),
+    out, clean = sample_sharp(step, oversample(step.permute(2, 0, 1)[None]), torch.full((8, 8, 2), 0.3) * torch.tensor([1.0, 0.0]),
                               depth, depth, torch.full((8, 8), 0.01))
     assert clean.all()
     assert out.min() >= 0.0 and out.max() <= 1.0

@@ -39,9 +39,9 @@ def _plain_bicubic(image: torch.Tensor, offset: torch.Tensor) -> torch.Tensor:
 
 def test_oversampling_keeps_every_pixel_exactly():
     image = _pixels()
-    fine = oversample(image)
-    assert fine.shape == (2 * SIZE - 1, 2 * SIZE - 1, 1)
-    assert torch.equal(fine[::2, ::2], image)
+    fine = oversample(image.permute(2, 0, 1)[None])
+    assert fine.shape == (1, 1, 2 * SIZE - 1, 2 * SIZE - 1)
+    assert torch.equal(fine[0, :, ::2, ::2], image.permute(2, 0, 1))
 
 
 @pytest.mark.parametrize("shift", [(0.5, 0.5), (0.25, -0.4), (1.3, 0.7)])
@@ -51,7 +51,7 @@ def test_samples_between_pixels_are_closer_to_the_texture_than_bicubic(shift):
     image, truth = _pixels(), _pixels(shift)
     offset = torch.tensor(shift, dtype=image.dtype).expand(SIZE, SIZE, 2)
     depth = torch.ones(SIZE, SIZE, dtype=image.dtype)
-    ours, clean = sample_sharp(image, oversample(image), offset, depth, depth, torch.full_like(depth, 0.01))
+    ours, clean = sample_sharp(image, oversample(image.permute(2, 0, 1)[None]), offset, depth, depth, torch.full_like(depth, 0.01))
     inner = (slice(6, -6), slice(6, -6))  # away from the repeated border
     error = (ours - truth)[inner].abs().mean()
     bicubic_error = (_plain_bicubic(image, offset) - truth)[inner].abs().mean()
@@ -64,5 +64,5 @@ def test_whole_pixel_shifts_return_the_pixels():
     image = _pixels()
     offset = torch.tensor((2.0, -1.0), dtype=image.dtype).expand(SIZE, SIZE, 2)
     depth = torch.ones(SIZE, SIZE, dtype=image.dtype)
-    ours, _ = sample_sharp(image, oversample(image), offset, depth, depth, torch.full_like(depth, 0.01))
+    ours, _ = sample_sharp(image, oversample(image.permute(2, 0, 1)[None]), offset, depth, depth, torch.full_like(depth, 0.01))
     assert torch.allclose(ours[2:-2, 2:-3], image[1:-3, 4:-1], atol=1e-12)
