@@ -28,7 +28,7 @@ from torch import Tensor
 from eventkubric.config.devices import torch_device
 from eventkubric.config.settings import UpsampleConfig
 from eventkubric.upsample.interpolators import FramePair
-from eventkubric.upsample.lanczos import oversample, pixel_grid, sample_sharp
+from eventkubric.upsample.lanczos import OversampledFrames, pixel_grid, sample_sharp
 from eventkubric.upsample.splat import forward_splat, nearer
 
 SAME_SURFACE_DEPTH_CHANGE = 0.1  # relative; a larger change between the keyframes is another surface
@@ -71,6 +71,7 @@ class ExactFlowInterpolator:
 
     def __init__(self, cfg: UpsampleConfig):
         self.device = torch_device(cfg.device, "upsample.device")
+        self._oversampled = OversampledFrames()
 
     @torch.no_grad()
     def __call__(self, pair: FramePair, fractions: Sequence[float]) -> np.ndarray:
@@ -82,7 +83,8 @@ class ExactFlowInterpolator:
         depth0, depth1 = tensor(pair.depth0), tensor(pair.depth1)
         change0, change1 = depth_change(depth0, flow0, depth1), depth_change(depth1, flow1, depth0)
         warp = warp_weight(flow0, flow1)
-        fine0, fine1 = (oversample(image.permute(2, 0, 1)[None]) for image in (img0, img1))
+        fine0, fine1 = (self._oversampled(array, image.permute(2, 0, 1)[None])
+                        for array, image in ((pair.radiance0, img0), (pair.radiance1, img1)))
         out = []
         for t in fractions:
             # every surface at its depth at time t, so the two keyframes' splats compare like with like

@@ -38,7 +38,7 @@ from torch import Tensor
 
 from eventkubric.config.devices import torch_device
 from eventkubric.config.settings import UpsampleConfig
-from eventkubric.upsample.lanczos import backward_warp_sharp, oversample
+from eventkubric.upsample.lanczos import OversampledFrames, backward_warp_sharp
 from eventkubric.upsample.radiometry import LogToneMap
 from eventkubric.upsample.rife import RIFE, backward_warp
 from eventkubric.upsample.splat import forward_splat, nearer
@@ -136,8 +136,8 @@ class RifeInterpolator:
         self.mode = cfg.rife_mode
         self.blend = cfg.rife_blend
         self.net = net or _network(self.device)
-        self._midpoint: tuple[FramePair, Tensor, Tensor, Tensor, Tensor] | None = None  # pair, motion,
-        # visibility, both frames oversampled
+        self._midpoint: tuple[FramePair, Tensor, Tensor] | None = None  # pair, motion, visibility
+        self._oversampled = OversampledFrames()
 
     @torch.no_grad()
     def __call__(self, pair: FramePair, fractions: Sequence[float]) -> np.ndarray:
@@ -177,8 +177,9 @@ class RifeInterpolator:
     def _from_midpoint(self, pair: FramePair, lin0: Tensor, lin1: Tensor, t: Tensor) -> Tensor:
         """One network pass (both orders) per interval at t = 0.5; every frame from its motion and visibility."""
         if self._midpoint is None or self._midpoint[0] is not pair:
-            self._midpoint = (pair, *self._symmetric_midpoint(lin0, lin1), oversample(lin0), oversample(lin1))
-        _, motion, visible, fine0, fine1 = self._midpoint
+            self._midpoint = (pair, *self._symmetric_midpoint(lin0, lin1))
+        _, motion, visible = self._midpoint
+        fine0, fine1 = self._oversampled(pair.radiance0, lin0), self._oversampled(pair.radiance1, lin1)
         b = t.shape[0]
         dt = 0.5 - t
         motion_t = motion_at(motion.expand(b, -1, -1, -1), dt)

@@ -16,6 +16,7 @@ extrema (nor negative radiance) at edges.
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import Tensor
@@ -31,24 +32,45 @@ def _half_pixel_weights(dtype: torch.dtype, device: torch.device) -> Tensor:
 
 
 def _oversample_axis(image: Tensor, dim: int) -> Tensor:
-    """2n - 1 samples along `dim`: the originals at even indices, Lanczos-3 half-pixel values between
-    (the border repeated beyond the image)."""
-    dim %= image.ndim
-    n = image.shape[dim]
-    if n < 2:
+    """2n - 1 samples along `dim` (-2: rows, -1: columns) of [N,C,H,W]: the originals at even indices,
+    Lanczos-3 half-pixel values between (the border repeated beyond the image)."""
+    n, c, h, w = image.shape
+    size = image.shape[dim]
+    if size < 2:
         return image
-    weights = _half_pixel_weights(image.dtype, image.device)
-    positions = torch.arange(n - 1, device=image.device)
-    half = sum(weight * image.index_select(dim, (positions + tap).clamp(0, n - 1))
-               for weight, tap in zip(weights, HALF_PIXEL_TAPS))
-    originals = image.narrow(dim, 0, n - 1)
-    interleaved = torch.stack([originals, half], dim + 1).flatten(dim, dim + 1)
-    return torch.cat([interleaved, image.narrow(dim, n - 1, 1)], dim)
+    taps = len(HALF_PIXEL_TAPS)
+    before, after = -HALF_PIXEL_TAPS[0], HALF_PIXEL_TAPS[-1]
+    kernel = _half_pixel_weights(image.dtype, image.device).view(1, 1, *((1, taps) if dim == -1 else (taps, 1)))
+    padding = (before, after, 0, 0) if dim == -1 else (0, 0, before, after)
+    flat = F.pad(image.reshape(n * c, 1, h, w), padding, mode="replicate")
+    half = F.conv2d(flat, kernel).narrow(dim, 0, size - 1)  # the value at i + 1/2 for i = 0 .. size - 2
+    half = half.reshape(n, c, *half.shape[-2:])
+    axis = image.ndim + dim
+    interleaved = torch.stack([image.narrow(dim, 0, size - 1), half], axis + 1).flatten(axis, axis + 1)
+    return torch.cat([interleaved, image.narrow(dim, size - 1, 1)], dim)
 
 
 def oversample(image: Tensor) -> Tensor:
     """[N,C,2H-1,2W-1] `image` [N,C,H,W] at half-pixel spacing; the pixels themselves are kept exactly."""
     return _oversample_axis(_oversample_axis(image, -2), -1)
+
+
+class OversampledFrames:
+    """`oversample` of the last two keyframes, held by their arrays: every batch of an interval's sub-frames,
+    and both intervals that a keyframe bounds, use one oversampling (the stream hands the same array on
+    from one interval to the next). Frames must not be changed in place while they are held."""
+
+    def __init__(self):
+        self._held: list[tuple[np.ndarray, Tensor]] = []
+
+    def __call__(self, array: np.ndarray, image: Tensor) -> Tensor:
+        """The oversampling of `image`, the [1,C,H,W] tensor made from `array`."""
+        for held, fine in self._held:
+            if held is array:
+                return fine
+        fine = oversample(image)
+        self._held = [*self._held[-1:], (array, fine)]
+        return fine
 
 
 def pixel_grid(x: Tensor, y: Tensor, h: int, w: int) -> Tensor:

@@ -2,11 +2,15 @@
 
 import math
 
+import numpy as np
 import pytest
 import torch
 import torch.nn.functional as F
 
-from eventkubric.upsample.lanczos import oversample, pixel_grid, sample_sharp
+from eventkubric.config.settings import UpsampleConfig
+from eventkubric.upsample.interpolators import FramePair
+from eventkubric.upsample.lanczos import OversampledFrames, oversample, pixel_grid, sample_sharp
+from eventkubric.upsample.registry import make_interpolator
 
 SIZE = 48
 
@@ -66,3 +70,31 @@ def test_whole_pixel_shifts_return_the_pixels():
     depth = torch.ones(SIZE, SIZE, dtype=image.dtype)
     ours, _ = sample_sharp(image, oversample(image.permute(2, 0, 1)[None]), offset, depth, depth, torch.full_like(depth, 0.01))
     assert torch.allclose(ours[2:-2, 2:-3], image[1:-3, 4:-1], atol=1e-12)
+
+
+def test_a_keyframe_is_oversampled_once_while_it_is_held():
+    """Each keyframe bounds two intervals, and an interval's sub-frames come in several batches: one
+    oversampling serves them all, and a third keyframe lets the oldest go."""
+    frames = OversampledFrames()
+    arrays = [np.random.default_rng(i).random((8, 8, 3), dtype=np.float32) for i in range(3)]
+    tensors = [torch.from_numpy(a).permute(2, 0, 1)[None] for a in arrays]
+    first = frames(arrays[0], tensors[0])
+    assert frames(arrays[0], tensors[0]) is first
+    assert torch.equal(first, oversample(tensors[0]))
+    frames(arrays[1], tensors[1])
+    assert frames(arrays[0], tensors[0]) is first  # the last two are held
+    frames(arrays[2], tensors[2])
+    assert frames(arrays[0], tensors[0]) is not first
+
+
+def test_exact_frames_do_not_depend_on_how_they_are_batched():
+    image = _pixels().float().expand(SIZE, SIZE, 3).contiguous().numpy()
+    flow = np.zeros((SIZE, SIZE, 2), np.float32)
+    flow[..., 0], flow[..., 1] = 2.6, -1.3
+    depth = np.full((SIZE, SIZE), 4.0, np.float32)
+    pair = FramePair(image, np.roll(image, (-1, 3), axis=(0, 1)), flow, -flow, depth, depth)
+    times = [0.2, 0.4, 0.6, 0.8]
+    whole = make_interpolator("exact", UpsampleConfig())(pair, times)
+    interpolator = make_interpolator("exact", UpsampleConfig())
+    batched = np.concatenate([interpolator(pair, times[:1]), interpolator(pair, times[1:])])
+    assert np.array_equal(whole, batched)
