@@ -5,9 +5,10 @@ A frame interpolator from video guesses the motion; here it is rendered. For tim
    the depth z-buffer (`splat.forward_splat`: occlusion at silhouettes, not at grazing surfaces), and the
    flow to frame k+1 likewise from -(1 - t) * F_k+1->k;
 2. each keyframe is sampled at p + that flow, sharply (`lanczos.sample_sharp`: Lanczos-3 at half-pixel
-   steps, then cubic, clamped to the four nearest samples, so no ringing): splatting colours directly blurs by a t-dependent amount, which the event
-   simulator sees as contrast flicker. Next to an occluder (a neighbour of the sample lies on another
-   surface) the z-buffered colour splat is used instead, so no foreground bleeds into the background;
+   steps, then cubic, clamped to the four nearest samples, so no ringing): splatting colours directly
+   blurs by a t-dependent amount, which the event simulator sees as contrast flicker. Next to an
+   occluder (a neighbour of the sample lies on another surface) the z-buffered colour splat is used
+   instead, so no foreground bleeds into the background;
 3. where both keyframes see the same surface the two samples are cross-faded by time, (1 - t) : t, which
    also carries shading, shadows and highlights linearly through the interval; where one is nearer it
    alone is used; where neither flow reaches (disocclusions that neither keyframe explains) the
@@ -47,8 +48,8 @@ def depth_change(depth: Tensor, flow: Tensor, other_depth: Tensor) -> Tensor:
     h, w = depth.shape
     x = torch.arange(w, device=depth.device, dtype=depth.dtype).view(1, w) + flow[..., 0]
     y = torch.arange(h, device=depth.device, dtype=depth.dtype).view(h, 1) + flow[..., 1]
-    there = F.grid_sample(other_depth[None, None], pixel_grid(x, y, h, w), mode="nearest", padding_mode="border",
-                          align_corners=True)[0, 0]
+    there = F.grid_sample(other_depth[None, None], pixel_grid(x, y, h, w), mode="nearest",
+                          padding_mode="border", align_corners=True)[0, 0]
     change = there - depth
     same_surface = torch.isfinite(change) & (change.abs() <= SAME_SURFACE_DEPTH_CHANGE * depth)
     return torch.where(same_surface, change, torch.zeros_like(change))

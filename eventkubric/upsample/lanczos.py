@@ -83,8 +83,7 @@ def nearest_corners(image: Tensor, x: Tensor, y: Tensor) -> Tensor:
     """[4,B,C,H,W] the pixels of `image` [1 or B,C,H,W] at floor(x, y) + {0,1}^2 (borders repeated)."""
     h, w = image.shape[-2:]
     x0, y0 = torch.floor(x), torch.floor(y)
-    batch = pixel_grid(x0, y0, h, w).shape[0]
-    source = image.expand(batch, -1, -1, -1)
+    source = image.expand(x0.shape[0] if x0.ndim == 3 else 1, -1, -1, -1)
     return torch.stack([F.grid_sample(source, pixel_grid(x0 + dx, y0 + dy, h, w), mode="nearest",
                                       padding_mode="border", align_corners=True)
                         for dx in (0, 1) for dy in (0, 1)])

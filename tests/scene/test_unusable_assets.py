@@ -38,4 +38,5 @@ def test_a_broken_user_mesh_still_fails(tmp_path, asset_cache):
     path = tmp_path / "flat.obj"
     path.write_text("v nan nan nan\nv nan nan nan\nv nan nan nan\nf 1 2 3\n")
     with pytest.raises(UnusableMeshError):
-        _draw_usable_asset(np.random.default_rng(0), {"user": (AssetRef("user/x/flat.obj", "user", path=str(path)),)})
+        user_mesh = AssetRef("user/x/flat.obj", "user", path=str(path))
+        _draw_usable_asset(np.random.default_rng(0), {"user": (user_mesh,)})

@@ -41,6 +41,13 @@ def _plain_bicubic(image: torch.Tensor, offset: torch.Tensor) -> torch.Tensor:
     return torch.minimum(torch.maximum(cubic, corners.amin(0)), corners.amax(0))
 
 
+def _sampled(image: torch.Tensor, offset: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """`sample_sharp` of `image` at p + offset on one flat surface."""
+    depth = torch.ones(SIZE, SIZE, dtype=image.dtype)
+    return sample_sharp(image, oversample(image.permute(2, 0, 1)[None]), offset, depth, depth,
+                        torch.full_like(depth, 0.01))
+
+
 def test_oversampling_keeps_every_pixel_exactly():
     image = _pixels()
     fine = oversample(image.permute(2, 0, 1)[None])
@@ -54,8 +61,7 @@ def test_samples_between_pixels_are_closer_to_the_texture_than_bicubic(shift):
     most half-way between pixels, the contrast dip the event simulator turned into early events."""
     image, truth = _pixels(), _pixels(shift)
     offset = torch.tensor(shift, dtype=image.dtype).expand(SIZE, SIZE, 2)
-    depth = torch.ones(SIZE, SIZE, dtype=image.dtype)
-    ours, clean = sample_sharp(image, oversample(image.permute(2, 0, 1)[None]), offset, depth, depth, torch.full_like(depth, 0.01))
+    ours, clean = _sampled(image, offset)
     inner = (slice(6, -6), slice(6, -6))  # away from the repeated border
     error = (ours - truth)[inner].abs().mean()
     bicubic_error = (_plain_bicubic(image, offset) - truth)[inner].abs().mean()
@@ -67,8 +73,7 @@ def test_samples_between_pixels_are_closer_to_the_texture_than_bicubic(shift):
 def test_whole_pixel_shifts_return_the_pixels():
     image = _pixels()
     offset = torch.tensor((2.0, -1.0), dtype=image.dtype).expand(SIZE, SIZE, 2)
-    depth = torch.ones(SIZE, SIZE, dtype=image.dtype)
-    ours, _ = sample_sharp(image, oversample(image.permute(2, 0, 1)[None]), offset, depth, depth, torch.full_like(depth, 0.01))
+    ours, _ = _sampled(image, offset)
     assert torch.allclose(ours[2:-2, 2:-3], image[1:-3, 4:-1], atol=1e-12)
 
 
