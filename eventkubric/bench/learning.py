@@ -8,7 +8,9 @@ queries would read an empty stack (the eventkubric protocol tracks the last fram
 the training sets are the next 8, 32 and 128 samples, none of which is in the test set. The default
 tracker (`train_tiny`, variant "etap_style") is trained with one fixed step budget on each, once per
 seed, and scored on the test set as `evaluate` scores (TAP-Vid delta_avg, AJ, OA at 256x256) beside zero
-motion and constant velocity from the ground truth's first two steps. `quick` (for the suite) uses 1 and
+motion and constant velocity from the ground truth's first two steps, and beside a reference that learns
+nothing, Lucas-Kanade on the test items' rendered frames (`references`), which shows what the images of
+this size let a tracker recover. `quick` (for the suite) uses 1 and
 2 training samples, 1 test sample, 6 tracked frames and a few steps. A positive control trains the same
 tracker on clips of moving Gaussian spots (`MovingSpotsDataset`), which any working training path learns,
 and scores it on held-out clips beside the same baselines. The data folder is
@@ -33,10 +35,12 @@ from eventkubric.tracker.checkpoint import load_checkpoint
 from eventkubric.tracker.config import TrackerConfig, load_tracker_config
 from eventkubric.tracker.etap_model import etap_predictions
 from eventkubric.tracker.evaluate import BASELINES, evaluate, tracker_predictions
+from eventkubric.tracker.image_reference import image_reference
 from eventkubric.tracker.synthetic import MovingSpotsDataset
 from eventkubric.tracker.train import train
 from eventkubric.tracker.variants import build_tracker
 
+IMAGE_REFERENCE = "image_lucas_kanade"  # untrained, on the rendered frames (tracker/image_reference.py)
 METRICS = {"delta_avg": "average_pts_within_thresh", "AJ": "average_jaccard", "OA": "occlusion_accuracy"}
 
 
@@ -114,18 +118,20 @@ def _config(steps: int, seed: int, overrides: tuple[str, ...] = ()) -> TrackerCo
                                               *overrides])
 
 
-def _fit_and_score(cfg: TrackerConfig, train_set, test_set, run: Path) -> dict:
-    """Train `cfg` on `train_set` in `run`; the headline metrics on `test_set` and the baselines there.
-    The published model is scored as ETAP scores it (6 iterations, visible above 0.8)."""
+def _fit_and_score(cfg: TrackerConfig, train_set, test_set, run: Path, references: dict | None = None) -> dict:
+    """Train `cfg` on `train_set` in `run`; the headline metrics on `test_set`, the baselines' and any
+    `references`' (name -> guess, as `evaluate` takes them) there. The published model is scored as ETAP
+    scores it (6 iterations, visible above 0.8)."""
     started = time.perf_counter()
     train(cfg, train_set, run, progress=False)
     seconds = time.perf_counter() - started
     model = build_tracker(cfg.model)
     model.load_state_dict(load_checkpoint(run / "checkpoints" / "last.pt")["model"])
     predict = etap_predictions if cfg.model.variant == "etap" else tracker_predictions
-    result = evaluate(model, test_set, predict=predict)
+    result = evaluate(model, test_set, predict=predict, references=references)
     return {"model": _headline(result["model"]), "train_seconds": round(seconds, 1),
-            "baselines": {name: _headline(result[name]) for name in BASELINES}}
+            "baselines": {name: _headline(result[name]) for name in BASELINES},
+            "references": {name: _headline(result[name]) for name in references or {}}}
 
 
 def train_and_score(root: Path, plan: Plan, size: int, seed: int, work: Path, steps: int | None = None,
@@ -133,8 +139,9 @@ def train_and_score(root: Path, plan: Plan, size: int, seed: int, work: Path, st
     """Train on learning_train_<size> with `seed` for `steps` (default plan.steps) steps, score on the test set."""
     cfg = _config(steps or plan.steps, seed, overrides)
     run = work / f"{cfg.model.variant}_n{size}_seed{seed}_steps{cfg.train.steps}"
-    return _fit_and_score(cfg, _dataset(root, f"learning_train_{size}", plan, seed, cfg.data.twins),
-                          _dataset(root, "learning_test", plan, 0, False), run)
+    test_set = _dataset(root, "learning_test", plan, 0, False)
+    return _fit_and_score(cfg, _dataset(root, f"learning_train_{size}", plan, seed, cfg.data.twins), test_set,
+                          run, references={IMAGE_REFERENCE: image_reference(test_set)})
 
 
 def train_control(plan: Plan, work: Path) -> dict:
@@ -165,15 +172,15 @@ def summarise(runs: list[dict]) -> dict:
 def run_plan(plan: Plan, root: Path, work: Path) -> dict:
     gen_seconds = generate(root, plan)
     write_splits(root, plan)
-    curve, baselines = [], None
+    curve, baselines, references = [], None, None
     for size in plan.sizes:
         runs = [train_and_score(root, plan, size, seed, work) for seed in plan.seeds]
-        baselines = runs[0]["baselines"]  # the same test set and predictions for every run
+        baselines, references = runs[0]["baselines"], runs[0]["references"]  # the same for every run
         curve.append({"train_samples": size, "seeds": list(plan.seeds), **summarise(runs),
                       "per_seed": [r["model"] for r in runs],
                       "train_seconds": [r["train_seconds"] for r in runs]})
     result = {"plan": asdict(plan), "data": str(root), "generate_seconds": round(gen_seconds, 1),
-              "curve": curve, "baselines": baselines}
+              "curve": curve, "baselines": baselines, "references": references}
     if plan.etap_size:
         etap = train_and_score(root, plan, plan.etap_size, 0, work, plan.etap_steps, ETAP_OVERRIDES)
         result["etap"] = {"train_samples": plan.etap_size, "steps": plan.etap_steps, "overrides": list(ETAP_OVERRIDES),
@@ -210,8 +217,9 @@ def write_figure(result: dict, path: str | Path) -> None:
         low = [c[name]["mean"] - c[name]["min"] for c in result["curve"]]
         high = [c[name]["max"] - c[name]["mean"] for c in result["curve"]]
         ax.errorbar(sizes, mean, yerr=[low, high], marker="o", capsize=3, label="trained (seed range)")
-        for baseline, style in zip(result["baselines"], ("--", ":")):
-            ax.axhline(result["baselines"][baseline][name], linestyle=style, color="gray", label=baseline)
+        lines = {**result["baselines"], **result.get("references", {})}
+        for (baseline, scores), style in zip(lines.items(), ("--", ":", "-.")):
+            ax.axhline(scores[name], linestyle=style, color="gray", label=baseline)
         ax.set_xscale("log", base=2)
         ax.set_xlabel("training samples")
         ax.set_title(name)

@@ -74,19 +74,22 @@ def tracker_predictions(model: EtapStyleTracker, batch: dict) -> tuple[torch.Ten
 def evaluate(model: torch.nn.Module, dataset: Dataset, query_mode: str = "first", batch_size: int = 1,
              device: str | torch.device = "cpu", num_workers: int = 0,
              predict: Callable[[torch.nn.Module, dict], tuple[torch.Tensor, torch.Tensor]] = tracker_predictions,
-             rescale: bool = True) -> dict:
+             rescale: bool = True,
+             references: dict[str, Callable[[dict], tuple[torch.Tensor, torch.Tensor]]] | None = None) -> dict:
     """Mean over videos of every TAP-Vid metric, for the model and for each of `BASELINES`.
 
     `predict(model, batch)` gives tracks [B, T, N, 2] and visible flags [B, T, N]; `rescale=False`
-    scores at the input's pixels instead of 256x256.
+    scores at the input's pixels instead of 256x256. `references` adds baselines of the caller's (name ->
+    guess(batch)), such as `image_reference.image_reference`, scored and reported like `BASELINES`.
     """
     model = model.to(device).eval()
-    per_video: dict[str, dict[str, list[np.ndarray]]] = {"model": {}, **{name: {} for name in BASELINES}}
+    baselines = {**BASELINES, **(references or {})}
+    per_video: dict[str, dict[str, list[np.ndarray]]] = {"model": {}, **{name: {} for name in baselines}}
     loader = DataLoader(dataset, batch_size=batch_size, shuffle=False, num_workers=num_workers)
     videos = 0
     for batch in loader:
         batch = device_batch(batch, device, dataset)
-        predictions = {"model": predict(model, batch), **{name: guess(batch) for name, guess in BASELINES.items()}}
+        predictions = {"model": predict(model, batch), **{name: guess(batch) for name, guess in baselines.items()}}
         for b in range(batch["tracks"].shape[0]):
             video = {k: v[b:b + 1] for k, v in batch.items() if torch.is_tensor(v) and v.dim() > 0}
             for name, (tracks, visible) in predictions.items():

@@ -34,6 +34,8 @@ def test_quick_learning_bench_trains_on_generated_data_and_plots(tmp_path, monke
             assert 0 <= point[name]["min"] <= point[name]["mean"] <= point[name]["max"] <= 1
         assert all(0 <= baseline[name] <= 1 for baseline in result["baselines"].values())
     assert set(result["baselines"]) == {"zero_motion", "constant_velocity"}
+    assert set(result["references"]) == {"image_lucas_kanade"}  # on the test items' rendered frames
+    assert all(0 <= result["references"]["image_lucas_kanade"][name] <= 1 for name in METRICS)
     etap = result["etap"]  # the published model, trained at a small size and scored like the others
     assert etap["train_samples"] == QUICK.etap_size and all(0 <= etap[name] <= 1 for name in METRICS)
     control = result["control"]  # the positive control: moving spots, scored beside its own baselines
