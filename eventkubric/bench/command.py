@@ -11,6 +11,7 @@ import importlib
 import json
 from pathlib import Path
 
+from eventkubric.bench.fidelity_cases import SCENES, VARIANTS
 from eventkubric.config.devices import DEVICES
 from eventkubric.errors import InputError
 from eventkubric.generate import crash
@@ -34,6 +35,8 @@ STAGES = {
     "storage": "eventkubric.bench.storage",
 }
 GPU_OPTIONS = ("device", "keyframes", "make_keyframes", "only")
+FIDELITY_OPTIONS = ("size", "scenes", "variants")
+
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -44,6 +47,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         "stage that plots, the figure beside it as .png)")
     parser.add_argument("--frames", type=int, default=None, metavar="N",
                         help="bench paper only: a clip of N frames, projected to the full sample")
+    fidelity = parser.add_argument_group("bench fidelity only (docs/upsample.md, \"Event fidelity\")")
+    fidelity.add_argument("--size", type=int, default=None, metavar="PX",
+                          help="render the scenes at PX x PX (default 64) with the samples per pixel that keep "
+                               "the default's samples per frame (128: 64 spp)")
+    fidelity.add_argument("--scenes", nargs="+", choices=[name for name, _, _ in SCENES], help="score only these scenes")
+    fidelity.add_argument("--variants", nargs="+", choices=list(VARIANTS), help="score only these variants")
     gpu = parser.add_argument_group("bench gpu only (docs/gpu.md)")
     gpu.add_argument("--device", choices=DEVICES, default=None,
                      help="device under test (default auto: every check skipped without a GPU); "
@@ -61,6 +70,14 @@ def _run_stage(module, args: argparse.Namespace) -> tuple[dict, int]:
         raise InputError(f"{', '.join(given)} apply to 'eventkubric bench gpu' only")
     if args.frames is not None and args.stage != "paper":
         raise InputError("--frames applies to 'eventkubric bench paper' only")
+    given = [f"--{name}" for name in FIDELITY_OPTIONS if getattr(args, name) is not None]
+    if given and args.stage != "fidelity":
+        raise InputError(f"{', '.join(given)} apply to 'eventkubric bench fidelity' only")
+    if given and args.quick:
+        raise InputError(f"{', '.join(given)} and --quick exclude each other: --quick has its own size and scene")
+    if args.stage == "fidelity":
+        return module.run_benchmark(quick=args.quick, size=args.size, scenes=args.scenes,
+                                    variants=args.variants), 0
     if args.stage == "paper":
         return module.run_benchmark(quick=args.quick, frames=args.frames), 0
     if args.stage != "gpu":

@@ -29,33 +29,23 @@ import hdf5plugin  # noqa: F401  (the sample file's Blosc filter)
 import numpy as np
 
 from eventkubric.bench.events_in_memory import EventsInMemory
+from eventkubric.bench.fidelity_cases import SCENES, VARIANTS
 from eventkubric.bench.fidelity_metrics import event_fidelity
 from eventkubric.bench.interpolator_scores import log_luminance_mae, psnr_srgb
 from eventkubric.config.loader import merge_into
 from eventkubric.config.settings import Config, UpsampleConfig, load_config
+from eventkubric.errors import InputError
 from eventkubric.generate.chain import SampleKey, run_chain, scene_to_render
 from eventkubric.upsample.registry import make_interpolator
 from eventkubric.upsample.stream import frame_pair, read_frame, read_timestamps, upsample_frames
 
 MIN_DENSE_FACTOR = 8  # dense frames per keyframe interval at least; more where the keyframes move more
-# (name, seed, overrides): the camera motions of the paper, and a scene crowded with thrown objects
-SCENES = (("linear", 0, ["scene.camera.linear_probability=1"]),
-          ("panning", 0, ["scene.camera.linear_probability=0"]),
-          ("dynamic", 1, ["scene.camera.linear_probability=1", "scene.dynamic_objects=[3, 3]"]))
-# variant -> upsample keys; the one that matches UpsampleConfig's defaults is reported as "default"
-VARIANTS = {"rife_midpoint": {"interpolator": "rife", "rife_mode": "midpoint", "rife_blend": "visibility"},
-            "rife_midpoint_time_blend": {"interpolator": "rife", "rife_mode": "midpoint", "rife_blend": "time"},
-            "rife_midpoint_scale2": {"interpolator": "rife", "rife_mode": "midpoint", "rife_scale": 2.0},
-            "rife_midpoint_scale4": {"interpolator": "rife", "rife_mode": "midpoint", "rife_scale": 4.0},
-            "exact": {"interpolator": "exact"},
-            "rife_per_frame": {"interpolator": "rife", "rife_mode": "per_frame"},
-            "flow": {"interpolator": "flow"},
-            "linear": {"interpolator": "linear"}}
 RESEEDED_CYCLES_SEED = 2**31 - 2  # any seed but the scene's: the noise-floor render's other noise
 # Size and samples of the dense truth (and so of the keyframes, among its frames): at few samples the
 # denoised render's noise, which changes wherever the image moves, makes events no interpolation should
 # reproduce; why 64² at 256 spp is in docs/upsample.md, "Event fidelity".
 BENCH_SIZE, BENCH_SAMPLES = 64, 256
+MIN_SIZE = 16  # smallest --size
 
 
 def render_clip(cfg: Config, path: Path, seed: int, fps: float, num_frames: int, **options) -> float:
@@ -226,7 +216,21 @@ def run_fidelity(size: int, keyframes: int, scenes=SCENES, variants=VARIANTS,
     return _round(result)
 
 
-def run_benchmark(quick: bool = False) -> dict:
+def samples_at(size: int) -> int:
+    """Samples per pixel at `size` that keep the bench's pixel-samples per frame, so the render's noise per
+    pixel stays about that of BENCH_SIZE at BENCH_SAMPLES (docs/upsample.md, "Event fidelity")."""
+    return max(1, round(BENCH_SAMPLES * (BENCH_SIZE / size) ** 2))
+
+
+def run_benchmark(quick: bool = False, size: int | None = None, scenes: list[str] | None = None,
+                  variants: list[str] | None = None) -> dict:
+    """The default run, or at another `size` (samples from `samples_at`) and on named scenes and variants."""
     if quick:
         return run_fidelity(size=32, keyframes=3, scenes=SCENES[:1], samples=4)
-    return run_fidelity(size=BENCH_SIZE, keyframes=6)
+    size = size or BENCH_SIZE
+    if size < MIN_SIZE:
+        raise InputError(f"--size {size} is too small to score; use at least {MIN_SIZE}")
+    chosen_scenes = tuple(s for s in SCENES if scenes is None or s[0] in scenes)
+    chosen_variants = {k: v for k, v in VARIANTS.items() if variants is None or k in variants}
+    return run_fidelity(size=size, keyframes=6, scenes=chosen_scenes, variants=chosen_variants,
+                        samples=samples_at(size))

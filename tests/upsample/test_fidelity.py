@@ -1,6 +1,7 @@
 """Event-fidelity metrics on hand-made streams, and a tiny real `bench fidelity` run."""
 
 import numpy as np
+import pytest
 
 from eventkubric.bench.fidelity import (MIN_DENSE_FACTOR, SCENES, VARIANTS, _scene_config, keyframes_from_dense,
                                         render_clip, run_fidelity)
@@ -116,3 +117,32 @@ def test_the_dense_truth_moves_at_most_a_pixel_between_its_frames(tmp_path):
     with h5py.File(tmp_path / "dense.h5") as dense, h5py.File(tmp_path / "half.h5") as half:
         assert np.linalg.norm(dense["frames"]["forward_flow"][:-1], axis=-1).max() <= 1.0
         assert np.linalg.norm(half["frames"]["forward_flow"][:-1], axis=-1).max() > 1.0
+
+
+def test_size_scenes_and_variants_choose_what_bench_fidelity_runs(monkeypatch):
+    """The options reach run_fidelity (the run itself is the tiny bench above), with the samples per pixel
+    that keep the default's samples per frame."""
+    from eventkubric.bench import fidelity
+
+    calls = []
+    monkeypatch.setattr(fidelity, "run_fidelity", lambda **kwargs: calls.append(kwargs))
+    fidelity.run_benchmark(size=128, scenes=["panning", "dynamic"], variants=["exact"])
+    (call,) = calls
+    assert call["size"] == 128 and call["samples"] == 64 and call["keyframes"] == 6
+    assert [name for name, _, _ in call["scenes"]] == ["panning", "dynamic"]
+    assert call["variants"] == {"exact": VARIANTS["exact"]}
+    assert fidelity.samples_at(fidelity.BENCH_SIZE) == fidelity.BENCH_SAMPLES and fidelity.samples_at(512) == 4
+
+
+def test_bench_fidelity_options_refuse_other_stages_quick_and_tiny_sizes(capfd):
+    from eventkubric.cli import main
+
+    assert main(["bench", "loader", "--size", "128"]) == 2
+    assert "--size apply to 'eventkubric bench fidelity' only" in capfd.readouterr().err
+    assert main(["bench", "fidelity", "--quick", "--scenes", "linear"]) == 2
+    assert "exclude each other" in capfd.readouterr().err
+    assert main(["bench", "fidelity", "--size", "8"]) == 2
+    assert "--size 8 is too small to score; use at least 16" in capfd.readouterr().err
+    with pytest.raises(SystemExit) as exit_info:  # argparse's own refusal of a name it does not offer
+        main(["bench", "fidelity", "--scenes", "spinning"])
+    assert exit_info.value.code == 2 and "invalid choice: 'spinning'" in capfd.readouterr().err
