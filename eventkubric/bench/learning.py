@@ -35,12 +35,12 @@ from eventkubric.tracker.checkpoint import load_checkpoint
 from eventkubric.tracker.config import TrackerConfig, load_tracker_config
 from eventkubric.tracker.etap_model import etap_predictions
 from eventkubric.tracker.evaluate import BASELINES, evaluate, tracker_predictions
-from eventkubric.tracker.image_reference import image_reference
+from eventkubric.bench.image_reference import image_reference
 from eventkubric.tracker.synthetic import MovingSpotsDataset
 from eventkubric.tracker.train import train
 from eventkubric.tracker.variants import build_tracker
 
-IMAGE_REFERENCE = "image_lucas_kanade"  # untrained, on the rendered frames (tracker/image_reference.py)
+IMAGE_REFERENCE = "image_lucas_kanade"  # untrained, on the rendered frames (bench/image_reference.py)
 METRICS = {"delta_avg": "average_pts_within_thresh", "AJ": "average_jaccard", "OA": "occlusion_accuracy"}
 
 

@@ -80,7 +80,7 @@ def evaluate(model: torch.nn.Module, dataset: Dataset, query_mode: str = "first"
 
     `predict(model, batch)` gives tracks [B, T, N, 2] and visible flags [B, T, N]; `rescale=False`
     scores at the input's pixels instead of 256x256. `references` adds baselines of the caller's (name ->
-    guess(batch)), such as `image_reference.image_reference`, scored and reported like `BASELINES`.
+    guess(batch)), such as `bench.image_reference.image_reference`, scored and reported like `BASELINES`.
     """
     model = model.to(device).eval()
     baselines = {**BASELINES, **(references or {})}

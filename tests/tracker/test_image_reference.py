@@ -11,7 +11,7 @@ from eventkubric.contract.schema import RGB
 from eventkubric.errors import ConfigError, SampleError
 from eventkubric.loader import EventKubricDataset
 from eventkubric.tracker.evaluate import evaluate
-from eventkubric.tracker.image_reference import image_reference, lucas_kanade_tracks, pyramid_levels
+from eventkubric.bench.image_reference import image_reference, lucas_kanade_tracks, pyramid_levels
 from eventkubric.tracker.model import EtapStyleTracker
 
 OPTIONS = {"num_steps": 5, "num_events": 20_000, "traj_per_sample": 32}  # as test_generated_sample
