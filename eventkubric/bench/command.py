@@ -38,7 +38,6 @@ GPU_OPTIONS = ("device", "keyframes", "make_keyframes", "only")
 FIDELITY_OPTIONS = ("size", "scenes", "variants")
 
 
-
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("stage", choices=sorted(STAGES))
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
@@ -51,7 +50,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     fidelity.add_argument("--size", type=int, default=None, metavar="PX",
                           help="render the scenes at PX x PX (default 64) with the samples per pixel that keep "
                                "the default's samples per frame (128: 64 spp)")
-    fidelity.add_argument("--scenes", nargs="+", choices=[name for name, _, _ in SCENES], help="score only these scenes")
+    fidelity.add_argument("--scenes", nargs="+", choices=[name for name, _, _ in SCENES],
+                          help="score only these scenes")
     fidelity.add_argument("--variants", nargs="+", choices=list(VARIANTS), help="score only these variants")
     gpu = parser.add_argument_group("bench gpu only (docs/gpu.md)")
     gpu.add_argument("--device", choices=DEVICES, default=None,
