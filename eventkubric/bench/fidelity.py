@@ -227,7 +227,7 @@ def run_benchmark(quick: bool = False, size: int | None = None, scenes: list[str
     """The default run, or at another `size` (samples from `samples_at`) and on named scenes and variants."""
     if quick:
         return run_fidelity(size=32, keyframes=3, scenes=SCENES[:1], samples=4)
-    size = size or BENCH_SIZE
+    size = BENCH_SIZE if size is None else size
     if size < MIN_SIZE:
         raise InputError(f"--size {size} is too small to score; use at least {MIN_SIZE}")
     chosen_scenes = tuple(s for s in SCENES if scenes is None or s[0] in scenes)

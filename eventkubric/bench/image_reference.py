@@ -63,18 +63,17 @@ def _gray_frames(path, frames: np.ndarray) -> np.ndarray:
 
 def image_reference(dataset) -> Callable[[dict], tuple[torch.Tensor, torch.Tensor]]:
     """A baseline for `evaluate(..., references=...)`: Lucas-Kanade on the rendered frames of each item
-    of `dataset` (an EventKubricDataset, batch size 1), every point always visible."""
+    of `dataset` (an EventKubricDataset), every point always visible."""
     if dataset.crop_size is not None or dataset.flip_prob > 0 or dataset.protocol.coordinate_offset != 0:
         raise ConfigError("the image reference tracks the sample's own pixels: load the test set without "
                           "crop_size or flip_prob, with the eventkubric protocol")
     paths = dict(dataset.entries)
 
     def predict(batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
-        if batch["tracks"].shape[0] != 1:
-            raise ConfigError("the image reference scores one video per batch; use batch_size 1")
-        gray = _gray_frames(paths[int(batch["index"][0])], batch["frames"][0].cpu().numpy())
-        tracks = lucas_kanade_tracks(gray, batch["queries"][0].cpu().numpy())
-        pred = torch.from_numpy(tracks)[None].to(batch["tracks"].device, batch["tracks"].dtype)
+        tracks = [lucas_kanade_tracks(_gray_frames(paths[int(index)], frames.cpu().numpy()),
+                                      queries.cpu().numpy())
+                  for index, frames, queries in zip(batch["index"], batch["frames"], batch["queries"])]
+        pred = torch.from_numpy(np.stack(tracks)).to(batch["tracks"].device, batch["tracks"].dtype)
         return pred, torch.ones(pred.shape[:3], dtype=torch.bool, device=pred.device)
 
     return predict

@@ -143,6 +143,8 @@ def test_bench_fidelity_options_refuse_other_stages_quick_and_tiny_sizes(capfd):
     assert "exclude each other" in capfd.readouterr().err
     assert main(["bench", "fidelity", "--size", "8"]) == 2
     assert "--size 8 is too small to score; use at least 16" in capfd.readouterr().err
+    assert main(["bench", "fidelity", "--size", "0"]) == 2  # not taken for the default
+    assert "--size 0 is too small to score" in capfd.readouterr().err
     with pytest.raises(SystemExit) as exit_info:  # argparse's own refusal of a name it does not offer
         main(["bench", "fidelity", "--scenes", "spinning"])
     assert exit_info.value.code == 2 and "invalid choice: 'spinning'" in capfd.readouterr().err
