@@ -122,8 +122,10 @@ def _interpolated(frames: Mapping[str, np.ndarray], dense: h5py.Group, cfg: Conf
         yield interpolator(pair, fractions.tolist())
 
 
-def _radiance_stream(frames: h5py.Group):
-    return ((int(t), np.asarray(frames["radiance"][i], np.float32)) for i, t in enumerate(read_timestamps(frames)))
+def _radiance_stream(frames: h5py.Group, step: int = 1):
+    """Every `step`th frame as (t_us, radiance); keyframes are kept for any step that divides the factor."""
+    times = read_timestamps(frames)
+    return ((int(times[i]), np.asarray(frames["radiance"][i], np.float32)) for i in range(0, len(times), step))
 
 
 def score_variant(frames: Mapping[str, np.ndarray], dense: h5py.Group, truth: np.ndarray, cfg: Config,
@@ -153,6 +155,15 @@ def score_noise_floor(reseeded: h5py.Group, dense: h5py.Group, truth: np.ndarray
               for k in range(len(key_times) - 1))
     result.update(_image_scores(images, dense, len(key_times) - 1))
     return result
+
+
+def score_half_rate(dense: h5py.Group, truth: np.ndarray, cfg: Config, seed: int, key_times: np.ndarray) -> dict:
+    """The truth's own events at half its frame rate (every other dense frame) scored against it: how far
+    the truth is from converged in time. Its count rises with the rate, partly because each frame brings
+    new render noise (docs/upsample.md, "Is the truth converged?")."""
+    events, _, _ = stream_events(_radiance_stream(dense, step=2), cfg, seed)
+    height, width = dense["radiance"].shape[1:3]
+    return event_fidelity(events, truth, key_times, height, width)
 
 
 def _round(value):
@@ -194,6 +205,7 @@ def run_scene(cfg: Config, seed: int, keyframes: int, variants: dict[str, dict],
         scene = {"dense_factor": factor, "render_seconds_per_keyframe": render_s,
                  "noise_floor": score_noise_floor(reseeded["frames"], dense_frames, truth, cfg, seed,
                                                   frames["timestamps"]),
+                 "dense_half_rate": score_half_rate(dense_frames, truth, cfg, seed, frames["timestamps"]),
                  "variants": {}}
         for variant, keys_to_set in variants.items():
             run_cfg = copy.deepcopy(cfg)

@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from eventkubric.bench.fidelity import (MIN_DENSE_FACTOR, SCENES, VARIANTS, _scene_config, keyframes_from_dense,
-                                        render_clip, run_fidelity)
+from eventkubric.bench.fidelity import (MIN_DENSE_FACTOR, SCENES, VARIANTS, _radiance_stream, _scene_config,
+                                        keyframes_from_dense, render_clip, run_fidelity, score_half_rate,
+                                        stream_events)
 from eventkubric.bench.fidelity_metrics import event_fidelity, reverses_polarity, tenth_ratios, time_histogram
 from eventkubric.events.eventarray import make_events
 
@@ -48,16 +49,35 @@ def test_identical_streams_score_perfectly_and_shifted_ones_do_not():
 
 
 def test_tiny_bench_scores_every_variant_against_the_dense_render():
-    variants = {name: VARIANTS[name] for name in ("rife_midpoint", "exact", "linear")}
+    variants = {name: VARIANTS[name] for name in ("rife_midpoint", "exact", "exact_half_step", "linear")}
     result = run_fidelity(size=24, keyframes=2, scenes=SCENES[:1], variants=variants, samples=2)
     scene = result["scenes"]["linear"]
     assert result["default"] == "exact" and set(scene["variants"]) == set(variants)
+    exact, half_step = scene["variants"]["exact"], scene["variants"]["exact_half_step"]
+    assert half_step["interpolated_frames"] > exact["interpolated_frames"]  # twice the sub-frames, less the cap
+    half_rate = scene["dense_half_rate"]  # the truth's own even frames: fewer frames, the same keyframes
+    assert half_rate["dense_events"] == exact["dense_events"] and 0 < half_rate["events"]
     floor = scene["noise_floor"]  # another sampling seed: render noise alone
     steps = scene["dense_factor"] - 1  # dense frames inside each keyframe interval
     assert 0 < floor["count_ratio"] and floor["pixel_correlation_pos"] < 1.0 and len(floor["psnr_db_per_t"]) == steps
     for scores in scene["variants"].values():
         assert scores["dense_events"] > 0 and len(scores["time_histogram"]) == 8
         assert len(scores["psnr_db_per_t"]) == steps and scores["seconds_per_output_frame"] >= 0
+
+
+def test_half_rate_truth_misses_what_happens_between_its_frames():
+    """A flash on the odd dense frames only: the full-rate truth sees it, its half-rate self does not."""
+    factor, level = 4, np.full((1, 2, 3), 0.5, np.float32)
+    radiance = np.stack([level * (np.e if i % 2 else 1.0) for i in range(factor + 1)])
+    times = np.arange(factor + 1, dtype=np.int64) * 5208
+    still = np.zeros((factor + 1, 1, 2, 2), np.float32)  # the dense render's flows, read but not used here
+    dense = {"timestamps": times, "radiance": radiance, "forward_flow": still, "backward_flow": still,
+             "depth": np.ones((factor + 1, 1, 2), np.float32)}
+    cfg = _scene_config(24, 2, [])
+    truth, _, _ = stream_events(_radiance_stream(dense), cfg, 0)
+    scores = score_half_rate(dense, truth, cfg, 0, times[[0, -1]])
+    assert scores["dense_events"] >= 2 * 2 * 2  # up and down, twice, on both pixels
+    assert scores["events"] == 0 and scores["count_ratio"] == 0
 
 
 def test_bench_keyframes_are_the_dense_frames_with_the_keyframe_flows(tmp_path):
