@@ -4,10 +4,11 @@ Per scene of the paper distribution: scene, simulate and the 1-sample data rende
 at a reduced size, flows scaled to the preset's size (flow in pixels is proportional to the image width);
 then each interval's sub-frame count as the upsampler picks it, the intervals where the cap stops it short
 of the bound, the largest motion, the share of pixel-intervals stepping more than the bound, the camera's
-clearance from the objects and the nearest rendered depth. Once as MOVi-F draws the camera
-(`scene.camera.min_clearance = 0`) and once with the preset's clearance; a scene whose camera was not
-redrawn is the same render both times and is rendered once. Further scenes, not rendered, give how often
-MOVi-F's camera comes nearer than the clearance (`clearance_survey`).
+clearance from the objects, its fastest turn and the nearest rendered depth. Once as MOVi-F draws the
+camera (`scene.camera.min_clearance = 0`, `max_turn_rate = 0`) and once with the preset's redraws; a scene
+whose camera was not redrawn is the same render both times and is rendered once. Further scenes, not
+rendered, give how often MOVi-F's camera comes nearer than the clearance or turns faster than the
+preset allows (`clearance_survey`).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from eventkubric.config.settings import Config, load_config
 from eventkubric.contract.schema import FRAMES
 from eventkubric.errors import EventKubricError
 from eventkubric.generate.chain import Render, SampleKey, Scene, Simulate, Simulated, run_chain
+from eventkubric.scene.camera import clip_duration_s, peak_turn_rate
 from eventkubric.upsample.schedule import MotionTally, motion_map, subframe_count
 
 PRESET = "eventkubric"
@@ -45,10 +47,16 @@ def frame_motion(frames: h5py.Group, cfg: Config, scale: float) -> dict:
             "min_depth_m": float(depth[np.isfinite(depth)].min(initial=np.inf))}
 
 
+MOVI_F_CAMERA = ["scene.camera.min_clearance=0", "scene.camera.max_turn_rate=0"]  # "before": no redraws
+
+
 def _at_size(cfg: Config, size: int) -> Config:
-    """The preset at size² pixels with cfg's clearance (the image size changes nothing else of a scene)."""
+    """The preset at size² pixels with cfg's camera redraw settings (the image size changes nothing else of
+    a scene)."""
+    camera = cfg.scene.camera
     return load_config(PRESET, overrides=[f"render.width={size}", f"render.height={size}",
-                                          f"scene.camera.min_clearance={cfg.scene.camera.min_clearance}"])
+                                          f"scene.camera.min_clearance={camera.min_clearance}",
+                                          f"scene.camera.max_turn_rate={camera.max_turn_rate}"])
 
 
 def _render_motion(scene: Simulated, cfg: Config, key: SampleKey, size: int) -> dict:
@@ -58,14 +66,19 @@ def _render_motion(scene: Simulated, cfg: Config, key: SampleKey, size: int) -> 
         return frame_motion(h5[FRAMES], cfg, cfg.render.width / size)
 
 
+def turn_rate(scene: Simulated) -> float:
+    """The scene's camera's fastest turn, deg/s (`scene.camera.max_turn_rate` bounds it)."""
+    return peak_turn_rate(scene.spec.camera, clip_duration_s(scene.spec.num_frames, scene.spec.fps))
+
+
 def _simulated(cfg: Config, key: SampleKey, size: int) -> Simulated:
     return run_chain([Scene(), Simulate()], key, _at_size(cfg, size), key)
 
 
 def measure(keys: list[SampleKey], size: int) -> list[dict]:
-    """One row per scene: before (MOVi-F camera) and after (the preset's clearance)."""
+    """One row per scene: before (MOVi-F camera) and after (the preset's clearance and turn rate)."""
     after_cfg = load_config(PRESET)
-    before_cfg = load_config(PRESET, overrides=["scene.camera.min_clearance=0"])
+    before_cfg = load_config(PRESET, overrides=MOVI_F_CAMERA)
     rows = []
     for key in keys:
         started = time.perf_counter()
@@ -76,8 +89,10 @@ def measure(keys: list[SampleKey], size: int) -> list[dict]:
         row["before"] = {"clearance_m": before.trajectories.extra["camera_clearance"],
                          **_render_motion(before, before_cfg, key, size)}
         redraws = after.trajectories.extra["camera_redraws"]
+        redrawn = redraws or after.spec != before.spec  # a turn-rate redraw happens in the scene stage
+        row["turn_rate_deg_s"] = {"before": turn_rate(before), "after": turn_rate(after)}
         row["after"] = {"clearance_m": after.trajectories.extra["camera_clearance"], "redraws": redraws,
-                        **(_render_motion(after, after_cfg, key, size) if redraws else
+                        **(_render_motion(after, after_cfg, key, size) if redrawn else
                            {k: v for k, v in row["before"].items() if k != "clearance_m"})}
         row["seconds"] = time.perf_counter() - started
         rows.append(row)
@@ -92,24 +107,28 @@ def summary(rows: list[dict], variant: str) -> dict:
             "intervals": sum(p["intervals"] for p in parts),
             "excess_fraction_mean": float(np.mean([p["excess_fraction"] for p in parts])),
             "max_motion_px": max(p["max_motion_px"] for p in parts),
+            "max_turn_rate_deg_s": max(row["turn_rate_deg_s"][variant] for row in rows),
             "min_clearance_m": min(p["clearance_m"] for p in parts)}
 
 
 def clearance_survey(keys: list[SampleKey]) -> dict:
     """MOVi-F's first camera draws without rendering: how near each comes to an object (m). A scene that
     cannot be made (an error gen would not retry either) is listed under `failed` and left out."""
-    cfg = load_config(PRESET, overrides=["scene.camera.min_clearance=0"])
-    clearances, failed = {}, {}
+    cfg = load_config(PRESET, overrides=MOVI_F_CAMERA)
+    clearances, turn_rates, failed = {}, {}, {}
     for key in keys:
         try:
-            clearances[key.index] = run_chain([Scene(), Simulate()], key, cfg, key).trajectories.extra[
-                "camera_clearance"]
+            scene = run_chain([Scene(), Simulate()], key, cfg, key)
         except EventKubricError as exc:
             failed[key.index] = f"{type(exc).__name__}: {exc}"
-    limit = load_config(PRESET).scene.camera.min_clearance
-    return {"scenes": len(clearances), "clearance_m": clearances, "failed": failed,
-            "below_min_clearance": sum(c < limit for c in clearances.values()),
-            "below_0.1_m": sum(c < 0.1 for c in clearances.values())}
+            continue
+        clearances[key.index] = scene.trajectories.extra["camera_clearance"]
+        turn_rates[key.index] = turn_rate(scene)
+    preset = load_config(PRESET).scene.camera
+    return {"scenes": len(clearances), "clearance_m": clearances, "turn_rate_deg_s": turn_rates, "failed": failed,
+            "below_min_clearance": sum(c < preset.min_clearance for c in clearances.values()),
+            "below_0.1_m": sum(c < 0.1 for c in clearances.values()),
+            "above_max_turn_rate": sum(r > preset.max_turn_rate > 0 for r in turn_rates.values())}
 
 
 def run_benchmark(quick: bool) -> dict:

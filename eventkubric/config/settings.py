@@ -95,7 +95,10 @@ class CameraConfig:
     pan_extend: Range = (0.0, 0.5)
     # ours, not MOVi-F's (0 turns it off): redraw a path that comes nearer than this (m) to an object
     min_clearance: float = 0.5
-    clearance_tries: int = 100
+    # ours too (0, MOVi-F's, turns it off; the paper preset sets it): redraw a path whose view turns faster
+    # than this (deg/s, roll included; per second, so a short clip of the same path turns faster)
+    max_turn_rate: float = 0.0
+    clearance_tries: int = 100  # redraws for the clearance, and for the turn rate
 
     def check(self, key: str) -> None:
         check_positive(f"{key}.focal_mm", self.focal_mm)
@@ -107,7 +110,7 @@ class CameraConfig:
             fail(f"{key}.linear_probability", f"must be in [0, 1], got {self.linear_probability}")
         if self.max_linear_move < 0:
             fail(f"{key}.max_linear_move", "must be >= 0")
-        check_non_negative(key, self, "min_clearance", "clearance_tries")
+        check_non_negative(key, self, "min_clearance", "max_turn_rate", "clearance_tries")
 
 
 @dataclass

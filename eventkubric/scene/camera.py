@@ -11,9 +11,11 @@ from __future__ import annotations
 import numpy as np
 
 from eventkubric.config.settings import CameraConfig
+from eventkubric.errors import SimulationError
 from eventkubric.scene.spec import CameraSpec
 
 WORLD_UP = np.array([0.0, 0.0, 1.0])
+TURN_RATE_STEPS = 512  # parts of the path on which `peak_turn_rate` measures; a fast roll lasts ~1/100 of it
 
 
 def _in_shell(point: np.ndarray, cfg: CameraConfig) -> bool:
@@ -61,14 +63,8 @@ def _panning_targets(rng: np.random.Generator, cfg: CameraConfig) -> tuple[np.nd
     return start, end
 
 
-def sample_camera(rng: np.random.Generator, cfg: CameraConfig, width: int, height: int,
-                  motion: str | None = None) -> CameraSpec:
-    """Linear motion looking at the origin with p = linear_probability, else a fixed camera panning.
-
-    `motion` ("linear" or "panning") skips the choice: a redraw of the same kind (`scene.clearance`)."""
+def _draw_path(rng: np.random.Generator, cfg: CameraConfig, width: int, height: int, motion: str) -> CameraSpec:
     origin = np.zeros(3)
-    if motion is None:
-        motion = "linear" if rng.uniform() < cfg.linear_probability else "panning"
     if motion == "linear":
         position_start, position_end = _linear_motion(rng, cfg)
         look_start, look_end = origin, origin
@@ -83,6 +79,42 @@ def sample_camera(rng: np.random.Generator, cfg: CameraConfig, width: int, heigh
     return CameraSpec(focal_mm=cfg.focal_mm, sensor_width_mm=cfg.sensor_width_mm, width=width, height=height,
                       motion=motion, position_start=tup(position_start), position_end=tup(position_end),
                       look_at_start=tup(look_start), look_at_end=tup(look_end))
+
+
+def sample_camera(rng: np.random.Generator, cfg: CameraConfig, width: int, height: int, duration_s: float,
+                  motion: str | None = None) -> CameraSpec:
+    """Linear motion looking at the origin with p = linear_probability, else a fixed camera panning.
+
+    `motion` ("linear" or "panning") skips the choice: a redraw of the same kind (`scene.clearance`).
+    A path that turns faster than `cfg.max_turn_rate` (deg/s over the clip's `duration_s`) is redrawn,
+    keeping its kind, up to `cfg.clearance_tries` times (docs/scene.md, "Camera turn rate")."""
+    if motion is None:
+        motion = "linear" if rng.uniform() < cfg.linear_probability else "panning"
+    for _ in range(cfg.clearance_tries + 1):
+        camera = _draw_path(rng, cfg, width, height, motion)
+        if not cfg.max_turn_rate or peak_turn_rate(camera, duration_s) <= cfg.max_turn_rate:
+            return camera
+    raise SimulationError(f"no {motion} camera path turns slower than scene.camera.max_turn_rate "
+                          f"{cfg.max_turn_rate} deg/s after {cfg.clearance_tries} redraws; the sample can be "
+                          "retried (or raise scene.camera.max_turn_rate)")
+
+
+def clip_duration_s(num_frames: int, fps: float) -> float:
+    """Seconds from frame 0 to the last rendered frame: the path's duration at any frame rate."""
+    return (num_frames - 1) / fps
+
+
+def peak_turn_rate(camera: CameraSpec, duration_s: float, steps: int = TURN_RATE_STEPS) -> float:
+    """Fastest rotation of the camera over the rendered clip (deg/s), roll included.
+
+    Looking at a target with world z up, a view that passes near straight down rolls about its axis
+    fast: MOVi-F's panning camera can spin the image corners by hundreds of pixels per frame, more than
+    any sub-frame cap bounds. Measured on `steps` equal parts of the path, so it is the same at every
+    frame rate (the path is a function of time)."""
+    rotations = np.stack([_pose(camera, f)[:3, :3] for f in np.linspace(0.0, 1.0, steps + 1)])
+    relative = np.einsum("tji,tjk->tik", rotations[:-1], rotations[1:])
+    cosine = (np.trace(relative, axis1=1, axis2=2) - 1.0) / 2.0
+    return float(np.degrees(np.arccos(np.clip(cosine, -1.0, 1.0)).max()) * steps / duration_s)
 
 
 def look_at(position: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -106,9 +138,14 @@ def camera_poses(camera: CameraSpec, num_frames: int) -> np.ndarray:
     from the integers so that frame k at 48 fps and frame 8k at 384 fps get the same pose bit for bit.
     """
     fractions = np.arange(-1, num_frames + 1) / (num_frames - 1)
+    return np.stack([_pose(camera, f) for f in fractions])
+
+
+def _pose(camera: CameraSpec, fraction: float) -> np.ndarray:
+    """Camera-to-world at `fraction` of the path (0: frame 0, 1: the last rendered frame)."""
     p0, p1 = np.array(camera.position_start), np.array(camera.position_end)
     t0, t1 = np.array(camera.look_at_start), np.array(camera.look_at_end)
-    return np.stack([look_at(p0 + f * (p1 - p0), t0 + f * (t1 - t0)) for f in fractions])
+    return look_at(p0 + fraction * (p1 - p0), t0 + fraction * (t1 - t0))
 
 
 def intrinsics(camera: CameraSpec) -> np.ndarray:

@@ -17,7 +17,7 @@ from scipy.spatial.transform import Rotation
 
 from eventkubric.config.settings import Config
 from eventkubric.errors import SimulationError
-from eventkubric.scene.camera import camera_poses, sample_camera
+from eventkubric.scene.camera import camera_poses, clip_duration_s, sample_camera
 from eventkubric.scene.spec import CameraSpec
 
 PROBE_RADIUS = 1e-3  # m; the camera centre as a sphere (Bullet measures between shapes)
@@ -55,7 +55,8 @@ def clear_camera(client: BulletClient, bodies: list[int], object_poses: np.ndarr
         clearance = path_clearance(client, bodies, object_poses[:, 1:-1], positions)
         if clearance >= settings.min_clearance:
             return camera, clearance, redraws
-        camera = sample_camera(rng, settings, camera.width, camera.height, motion=camera.motion)
+        camera = sample_camera(rng, settings, camera.width, camera.height,
+                               clip_duration_s(num_frames, cfg.render.fps), motion=camera.motion)
     raise SimulationError(f"no {camera.motion} camera path keeps scene.camera.min_clearance "
                           f"{settings.min_clearance} m from the objects after {settings.clearance_tries} "
                           "redraws; the sample can be retried (or lower scene.camera.min_clearance)")

@@ -11,7 +11,7 @@ import numpy as np
 
 from eventkubric.config.settings import Config, SceneConfig
 from eventkubric.errors import AssetError, UnusableMeshError
-from eventkubric.scene.camera import sample_camera
+from eventkubric.scene.camera import clip_duration_s, sample_camera
 from eventkubric.scene.catalog import AssetRef, asset_pool
 from eventkubric.scene.materials import sample_environment, sample_material
 from eventkubric.scene.placement import position_range, random_quaternion, sample_position
@@ -88,7 +88,8 @@ def sample_scene(cfg: Config, seed: int, index: int, rng: np.random.Generator) -
     num_dynamic = int(rng.integers(scene.dynamic_objects[0], scene.dynamic_objects[1] + 1))
     objects = [_sample_object(rng, cfg, pool, k + 1, is_dynamic=k >= num_static)
                for k in range(num_static + num_dynamic)]
-    camera = sample_camera(rng, scene.camera, cfg.render.width, cfg.render.height)
+    camera = sample_camera(rng, scene.camera, cfg.render.width, cfg.render.height,
+                           clip_duration_s(cfg.render.num_frames, cfg.render.fps))
     environment = sample_environment(rng, scene)
     return SceneSpec(seed=seed, index=index, num_frames=cfg.render.num_frames, fps=cfg.render.fps,
                      objects=objects, camera=camera, environment=environment)

@@ -32,7 +32,8 @@ def test_flows_are_scaled_to_the_preset_size_before_the_schedule():
 
 def test_the_summary_counts_capped_scenes_and_intervals():
     rows = [{"before": {"capped_intervals": c, "intervals": 95, "excess_fraction": f, "max_motion_px": m,
-                        "clearance_m": d}} for c, f, m, d in ((0, 0.0, 20.0, 2.0), (17, 0.09, 9e5, 0.0))]
+                        "clearance_m": d}, "turn_rate_deg_s": {"before": r}}
+            for c, f, m, d, r in ((0, 0.0, 20.0, 2.0, 3054.8), (17, 0.09, 9e5, 0.0, 12.0))]
     assert summary(rows, "before") == {"scenes_capped": 1, "intervals_capped": 17, "intervals": 190,
                                        "excess_fraction_mean": pytest.approx(0.045), "max_motion_px": 9e5,
-                                       "min_clearance_m": 0.0}
+                                       "max_turn_rate_deg_s": 3054.8, "min_clearance_m": 0.0}
