@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from eventkubric.bench.motion import frame_motion, summary
+from eventkubric.bench.motion import frame_motion, measure, summary
 from eventkubric.config.settings import load_config
+from eventkubric.generate.chain import SampleKey
 
 
 def _frames(flows_px: list[float], size: int = 8) -> dict[str, np.ndarray]:
@@ -37,3 +38,13 @@ def test_the_summary_counts_capped_scenes_and_intervals():
     assert summary(rows, "before") == {"scenes_capped": 1, "intervals_capped": 17, "intervals": 190,
                                        "excess_fraction_mean": pytest.approx(0.045), "max_motion_px": 9e5,
                                        "max_turn_rate_deg_s": 3054.8, "min_clearance_m": 0.0}
+
+
+def test_a_spinning_movi_f_camera_is_capped_and_its_turn_rate_redraw_is_rendered_again():
+    """Paper sample 754 of seed 11: MOVi-F's panning view rolls past the nadir (~3,000 deg/s), far from
+    every object, so only the turn rate redraws it, in the scene stage; `measure` must render the redraw."""
+    (row,) = measure([SampleKey(11, 754)], size=16)
+    limit = load_config("eventkubric").scene.camera.max_turn_rate
+    assert row["turn_rate_deg_s"]["before"] > 1000 and row["turn_rate_deg_s"]["after"] <= limit
+    assert row["after"]["redraws"] == 0  # the clearance kept it ...
+    assert row["before"]["capped_intervals"] > 0 and row["after"]["capped_intervals"] == 0  # ... the cap did not
