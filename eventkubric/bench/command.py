@@ -22,6 +22,7 @@ STAGES = {
     "upsample": "eventkubric.bench.upsample",
     "fidelity": "eventkubric.bench.fidelity",
     "motion": "eventkubric.bench.motion",
+    "steps": "eventkubric.bench.steps",
     "events": "eventkubric.bench.events",
     "tracks": "eventkubric.bench.tracks",
     "gen": "eventkubric.bench.gen",
