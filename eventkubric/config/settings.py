@@ -82,7 +82,7 @@ class RenderConfig:
 
 @dataclass
 class CameraConfig:
-    """Camera intrinsics and motion (Kubric MOVi-F values; the clearance is ours, docs/scene.md)."""
+    """Camera intrinsics and motion (Kubric MOVi-F values; the clearance and turn rate are ours, docs/scene.md)."""
 
     focal_mm: float = 35.0
     sensor_width_mm: float = 32.0
