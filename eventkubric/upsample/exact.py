@@ -11,8 +11,9 @@ A frame interpolator from video guesses the motion; here it is rendered. For tim
    instead, so no foreground bleeds into the background;
 3. where both keyframes see the same surface the two samples are cross-faded by time, (1 - t) : t, which
    also carries shading, shadows and highlights linearly through the interval; where one is nearer it
-   alone is used; where neither flow reaches (disocclusions that neither keyframe explains) the
-   cross-fade of the two keyframes fills in;
+   alone is used, unless the other keyframe contradicts it (it saw something farther where that surface
+   would have been at its own time: a silhouette pixel, `contradicted`); where neither flow reaches
+   (disocclusions that neither keyframe explains) the cross-fade of the two keyframes fills in;
 4. where a pixel moves less than a pixel over the interval the result is blended into the plain
    cross-fade (`warp_weight`), which the bench shows closer to the dense render there.
 """
@@ -30,7 +31,7 @@ from eventkubric.config.devices import torch_device
 from eventkubric.config.settings import UpsampleConfig
 from eventkubric.upsample.interpolators import FramePair
 from eventkubric.upsample.lanczos import OversampledFrames, pixel_grid, sample_sharp
-from eventkubric.upsample.splat import forward_splat, nearer
+from eventkubric.upsample.splat import Splat, forward_splat, nearer
 
 SAME_SURFACE_DEPTH_CHANGE = 0.1  # relative; a larger change between the keyframes is another surface
 CROSSFADE_MAX_PX = 0.5  # pixels moving at most this far over the interval take the cross-fade ...
@@ -45,14 +46,33 @@ def depth_change(depth: Tensor, flow: Tensor, other_depth: Tensor) -> Tensor:
     towards the camera by more than the z-buffer's slack (a thrown object: 1.7 % per 1/48 s) looked
     nearer in the later keyframe and won alone, a jump at the first sub-frame.
     """
-    h, w = depth.shape
-    x = torch.arange(w, device=depth.device, dtype=depth.dtype).view(1, w) + flow[..., 0]
-    y = torch.arange(h, device=depth.device, dtype=depth.dtype).view(h, 1) + flow[..., 1]
-    there = F.grid_sample(other_depth[None, None], pixel_grid(x, y, h, w), mode="nearest",
-                          padding_mode="border", align_corners=True)[0, 0]
+    there, _ = depth_at(other_depth, flow)
     change = there - depth
     same_surface = torch.isfinite(change) & (change.abs() <= SAME_SURFACE_DEPTH_CHANGE * depth)
     return torch.where(same_surface, change, torch.zeros_like(change))
+
+
+def depth_at(depth: Tensor, offset: Tensor) -> tuple[Tensor, Tensor]:
+    """[H,W] `depth` at p + offset(p) (nearest pixel, borders repeated), and where that lies in the image."""
+    h, w = depth.shape
+    x = torch.arange(w, device=depth.device, dtype=depth.dtype).view(1, w) + offset[..., 0]
+    y = torch.arange(h, device=depth.device, dtype=depth.dtype).view(h, 1) + offset[..., 1]
+    there = F.grid_sample(depth[None, None], pixel_grid(x, y, h, w), mode="nearest",
+                          padding_mode="border", align_corners=True)[0, 0]
+    return there, (x >= 0) & (x <= w - 1) & (y >= 0) & (y <= h - 1)
+
+
+def contradicted(splat: Splat, to_other: Tensor, other_depth: Tensor) -> Tensor:
+    """[H,W] where the other keyframe saw something clearly farther (another surface) at the place this
+    splat's surface takes at the other keyframe's time (p + `to_other`): the surface was not there then.
+
+    A silhouette pixel carries its foreground's depth and flow, but part of its colour is background;
+    moved back a fraction of a pixel it can land on a pixel the other keyframe sees as background, win the
+    z-test there alone, and make the stream jump by up to 1.9 in log luminance at the keyframe itself
+    (docs/upsample.md, "The keyframe jump").
+    """
+    there, inside = depth_at(other_depth, to_other)
+    return inside & (there > splat.depth * (1 + SAME_SURFACE_DEPTH_CHANGE))
 
 
 def warp_weight(forward_flow: Tensor, backward_flow: Tensor) -> Tensor:
@@ -90,12 +110,16 @@ class ExactFlowInterpolator:
         for t in fractions:
             # every surface at its depth at time t, so the two keyframes' splats compare like with like
             depth0_t, depth1_t = depth0 + t * change0, depth1 + (1 - t) * change1
-            # colour and the flow from time t back to the keyframe, moved together through the z-buffer
-            a = forward_splat(torch.cat([img0, -t * flow0], -1), flow0, depth0_t, t)
-            b = forward_splat(torch.cat([img1, -(1 - t) * flow1], -1), flow1, depth1_t, 1 - t)
+            # colour and the flows from time t back to the keyframe and on to the other one, moved
+            # together through the z-buffer
+            a = forward_splat(torch.cat([img0, -t * flow0, (1 - t) * flow0], -1), flow0, depth0_t, t)
+            b = forward_splat(torch.cat([img1, -(1 - t) * flow1, t * flow1], -1), flow1, depth1_t, 1 - t)
             sample0 = self._resample(img0, fine0, depth0_t, a)
             sample1 = self._resample(img1, fine1, depth1_t, b)
             use_a, use_b = nearer(a, b)
+            # a surface wins alone only where the other keyframe does not contradict it
+            use_a = use_a & ~(b.covered & contradicted(a, a.image[..., 5:7], depth1))
+            use_b = use_b & ~(a.covered & contradicted(b, b.image[..., 5:7], depth0))
             both = a.covered & b.covered & ~use_a & ~use_b
             crossfade = (1 - t) * img0 + t * img1
             frame = torch.where(both[..., None], (1 - t) * sample0 + t * sample1, crossfade)
@@ -107,6 +131,6 @@ class ExactFlowInterpolator:
     @staticmethod
     def _resample(image: Tensor, fine: Tensor, depth: Tensor, splat) -> Tensor:
         """The sharp sample where its neighbourhood is the splatted surface, else the splatted colour."""
-        splatted, offset = splat.image[..., :3], splat.image[..., 3:]
+        splatted, offset = splat.image[..., :3], splat.image[..., 3:5]
         sharp, clean = sample_sharp(image, fine, offset, depth, splat.depth, splat.slack)
         return torch.where(clean[..., None], sharp, splatted)

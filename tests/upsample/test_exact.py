@@ -127,3 +127,31 @@ def test_sub_pixel_motion_takes_the_cross_fade(shift):
         assert np.allclose(out, crossfade, atol=1e-6)
     else:
         assert np.abs(out - warped)[inner].max() < 0.25 * np.abs(crossfade - warped)[inner].max()
+
+
+def test_a_silhouette_pixel_the_other_keyframe_contradicts_does_not_win_at_the_keyframe():
+    """A near bar moves 3 px per interval over a background moving 1 px. The second keyframe's pixel
+    behind the bar's trailing edge is a mixed pixel: the bar's depth and flow, half its colour. Moved back
+    to t = 0 it lands where the first keyframe sees background, and won the z-test there alone: the
+    stream jumped at the keyframe itself (0.2 -> 0.6). The first keyframe contradicts it, so the stream
+    starts at the first keyframe everywhere."""
+    from eventkubric.upsample.interpolators import FramePair
+
+    h, w, bar, background = 4, 16, 1.0, 0.2
+    column = np.arange(w)
+
+    def frame(bar_columns, values_at=None):
+        image = np.where(np.isin(column, bar_columns), bar, background).astype(np.float32)
+        depth = np.where(np.isin(column, bar_columns), 2.0, 20.0).astype(np.float32)
+        motion = np.where(np.isin(column, bar_columns), 3.0, 1.0).astype(np.float32)
+        for col, value in (values_at or {}).items():  # the mixed pixel: the bar's depth and motion
+            image[col], depth[col], motion[col] = value, 2.0, 3.0
+        flow = np.zeros((h, w, 2), np.float32)
+        flow[..., 0] = motion
+        return np.repeat(np.tile(image, (h, 1))[..., None], 3, -1), flow, np.tile(depth, (h, 1))
+
+    image0, flow0, depth0 = frame([2, 3, 4, 5])
+    image1, flow1, depth1 = frame([5, 6, 7, 8], values_at={4: 0.6})
+    pair = FramePair(image0, image1, flow0, -flow1, depth0, depth1)
+    start = make_interpolator("exact", UpsampleConfig())(pair, [1e-3])[0]
+    assert np.allclose(start, image0, atol=0.01)
