@@ -160,7 +160,7 @@ def score_noise_floor(reseeded: h5py.Group, dense: h5py.Group, truth: np.ndarray
 def score_half_rate(dense: h5py.Group, truth: np.ndarray, cfg: Config, seed: int, key_times: np.ndarray) -> dict:
     """The truth's own events at half its frame rate (every other dense frame) scored against it: how far
     the truth is from converged in time. Its count rises with the rate, partly because each frame brings
-    new render noise (docs/upsample.md, "Is the truth converged?")."""
+    new render noise (docs/upsample.md, "Is either side converged in time?")."""
     events, _, _ = stream_events(_radiance_stream(dense, step=2), cfg, seed)
     height, width = dense["radiance"].shape[1:3]
     return event_fidelity(events, truth, key_times, height, width)
