@@ -110,16 +110,18 @@ class ExactFlowInterpolator:
         for t in fractions:
             # every surface at its depth at time t, so the two keyframes' splats compare like with like
             depth0_t, depth1_t = depth0 + t * change0, depth1 + (1 - t) * change1
-            # colour and the flows from time t back to the keyframe and on to the other one, moved
-            # together through the z-buffer
-            a = forward_splat(torch.cat([img0, -t * flow0, (1 - t) * flow0], -1), flow0, depth0_t, t)
-            b = forward_splat(torch.cat([img1, -(1 - t) * flow1, t * flow1], -1), flow1, depth1_t, 1 - t)
-            sample0 = self._resample(img0, fine0, depth0_t, a)
-            sample1 = self._resample(img1, fine1, depth1_t, b)
+            # colour and each surface's flow over the interval, moved together through the z-buffer; from
+            # time t the surface is -t (resp. -(1 - t)) of that flow back from its keyframe and the rest
+            # on to the other one
+            a = forward_splat(torch.cat([img0, flow0], -1), flow0, depth0_t, t)
+            b = forward_splat(torch.cat([img1, flow1], -1), flow1, depth1_t, 1 - t)
+            flow_a, flow_b = a.image[..., 3:5], b.image[..., 3:5]
+            sample0 = self._resample(img0, fine0, depth0_t, a, -t * flow_a)
+            sample1 = self._resample(img1, fine1, depth1_t, b, -(1 - t) * flow_b)
             use_a, use_b = nearer(a, b)
             # a surface wins alone only where the other keyframe does not contradict it
-            use_a = use_a & ~(b.covered & contradicted(a, a.image[..., 5:7], depth1))
-            use_b = use_b & ~(a.covered & contradicted(b, b.image[..., 5:7], depth0))
+            use_a = use_a & ~(b.covered & contradicted(a, (1 - t) * flow_a, depth1))
+            use_b = use_b & ~(a.covered & contradicted(b, t * flow_b, depth0))
             both = a.covered & b.covered & ~use_a & ~use_b
             crossfade = (1 - t) * img0 + t * img1
             frame = torch.where(both[..., None], (1 - t) * sample0 + t * sample1, crossfade)
@@ -129,8 +131,8 @@ class ExactFlowInterpolator:
         return np.stack(out)
 
     @staticmethod
-    def _resample(image: Tensor, fine: Tensor, depth: Tensor, splat) -> Tensor:
-        """The sharp sample where its neighbourhood is the splatted surface, else the splatted colour."""
-        splatted, offset = splat.image[..., :3], splat.image[..., 3:5]
+    def _resample(image: Tensor, fine: Tensor, depth: Tensor, splat: Splat, offset: Tensor) -> Tensor:
+        """The sharp sample at p + `offset` (back to the keyframe) where its neighbourhood is the splatted
+        surface, else the splatted colour."""
         sharp, clean = sample_sharp(image, fine, offset, depth, splat.depth, splat.slack)
-        return torch.where(clean[..., None], sharp, splatted)
+        return torch.where(clean[..., None], sharp, splat.image[..., :3])
