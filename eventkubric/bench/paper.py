@@ -10,6 +10,7 @@ process of the run). `--frames N` runs the same stage chain in this process on t
 
 from __future__ import annotations
 
+import copy
 import json
 import os
 import resource
@@ -20,13 +21,13 @@ from pathlib import Path
 
 import h5py
 
-from eventkubric.config.settings import load_config
+from eventkubric.config.settings import Config, load_config
 from eventkubric.contract import h5io  # noqa: F401  (Blosc filter)
 from eventkubric.contract.layout import LOG_FILE, sample_name, sample_path
 from eventkubric.contract.schema import ATTR
 from eventkubric.errors import InputError
-from eventkubric.generate.chain import (Render, SampleKey, Scene, Simulate, StageClock, run_chain, sample_attrs,
-                                        tracks_to_pack)
+from eventkubric.generate.chain import (Render, SampleKey, Scene, Simulate, Simulated, StageClock, run_chain,
+                                        sample_attrs, tracks_to_pack)
 from eventkubric.generate.isolated import run_tied
 from eventkubric.generate.progress import read_stage_seconds
 from eventkubric.generate.task import apply_worker_environment
@@ -70,6 +71,16 @@ def make_sample(root: Path) -> dict:
             **_stored(sample_path(root, 0))}
 
 
+def simulate_first_frames(cfg: Config, key: SampleKey, frames: int,
+                          clock: StageClock | None = None) -> tuple[Simulated, Config]:
+    """The sample's whole clip simulated, cut to its first `frames` frames (moving as they do in the whole
+    clip), and a copy of `cfg` that renders that many frames."""
+    simulated = run_chain([Scene(), Simulate()], key, cfg, key, clock).first_frames(frames)
+    clip = copy.deepcopy(cfg)
+    clip.render.num_frames = frames
+    return simulated, clip
+
+
 def make_clip(folder: Path, frames: int) -> dict:
     """The paper sample's first `frames` frames through the rest of the chain, in this process set up as
     a gen worker is."""
@@ -78,8 +89,7 @@ def make_clip(folder: Path, frames: int) -> dict:
     cfg.dataset.seed = SEED
     key, clock = SampleKey(SEED, 0), StageClock()
     cpu_before, start = _usage(resource.RUSAGE_SELF)[0], time.perf_counter()
-    simulated = run_chain([Scene(), Simulate()], key, cfg, key, clock).first_frames(frames)
-    cfg.render.num_frames = frames
+    simulated, cfg = simulate_first_frames(cfg, key, frames, clock)
     packed = folder / "packed.h5"
     with h5py.File(folder / "work.h5", "w") as h5:
         attrs = sample_attrs(key, cfg, 0, "train", json.dumps(cfg.to_dict(), sort_keys=True))

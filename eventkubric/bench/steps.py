@@ -22,9 +22,10 @@ import hdf5plugin  # noqa: F401  (the sample file's Blosc filter)
 import numpy as np
 
 from eventkubric.bench.fidelity import stream_events
+from eventkubric.bench.paper import simulate_first_frames
 from eventkubric.config.loader import merge_into
 from eventkubric.config.settings import Config, load_config
-from eventkubric.generate.chain import Render, SampleKey, Scene, Simulate, run_chain
+from eventkubric.generate.chain import Render, SampleKey, run_chain
 from eventkubric.upsample.stream import REQUIRED, upsample_frames
 
 PRESET = "eventkubric"
@@ -36,9 +37,7 @@ UNCAPPED = 1024  # sub-frames per interval allowed here, far above what these st
 
 def render_first_frames(cfg: Config, key: SampleKey, frames: int, path: Path) -> tuple[dict, float]:
     """The sample's first `frames` frames as arrays, and the render's seconds per frame."""
-    simulated = run_chain([Scene(), Simulate()], key, cfg, key).first_frames(frames)
-    clip = copy.deepcopy(cfg)
-    clip.render.num_frames = frames
+    simulated, clip = simulate_first_frames(cfg, key, frames)
     render = Render(h5py.File(path, "w"))
     try:
         group = run_chain([render], simulated, clip, key)
