@@ -24,6 +24,8 @@ def _positive(key: str, obj: Any, *names: str) -> None:
 
 
 MODEL_VARIANTS = ("etap_style", "etap")
+ENCODER_KINDS = ("local", "wide")  # tracker/encoder.py
+CORRELATIONS = ("cosine", "dot")  # tracker/feature_sampling.py
 
 
 @dataclass
@@ -37,6 +39,9 @@ class ModelConfig:
 
     variant: str = "etap_style"
     in_channels: int = 10
+    encoder: str = "local"  # "local": bounded receptive field, per-pixel norms; "wide": the earlier encoder
+    correlation: str = "cosine"  # "cosine": blind to feature magnitude; "dot": the earlier raw dot product
+    match_temperature: float = 0.1  # softmax temperature of the correlation's peaks and of L_match
     encoder_width: int = 64  # channels of the first encoder stage (doubles per stage, three stages)
     feature_dim: int = 128
     pyramid_levels: int = 4
@@ -53,7 +58,7 @@ class ModelConfig:
     eval_iterations: int = 6
 
     def check(self, key: str) -> None:
-        _positive(key, self, "in_channels", "encoder_width", "feature_dim", "pyramid_levels", "hidden_dim",
+        _positive(key, self, "match_temperature", "in_channels", "encoder_width", "feature_dim", "pyramid_levels", "hidden_dim",
                   "num_heads", "num_blocks", "mlp_ratio", "num_virtual_tracks", "displacement_frequencies",
                   "window", "stride", "train_iterations", "eval_iterations")
         if self.corr_radius < 0:
@@ -61,6 +66,8 @@ class ModelConfig:
         if self.hidden_dim % self.num_heads:
             fail(f"{key}.hidden_dim", f"{self.hidden_dim} is not divisible by num_heads={self.num_heads}")
         check_choice(f"{key}.variant", self.variant, MODEL_VARIANTS)
+        check_choice(f"{key}.encoder", self.encoder, ENCODER_KINDS)
+        check_choice(f"{key}.correlation", self.correlation, CORRELATIONS)
         if self.variant == "etap" and self.stride * 2 != self.window:
             fail(f"{key}.stride", f"the etap variant moves windows by half their length: set it to "
                  f"{self.window // 2} (window {self.window})")
@@ -70,16 +77,24 @@ class ModelConfig:
 
 @dataclass
 class LossConfig:
-    """Weights of L = w_tp L_tp + w_vis L_vis + w_fa L_fa; L_fa starts after `fa_start_step` steps."""
+    """Weights of L = w_tp L_tp + w_vis L_vis + w_fa L_fa + w_m L_match; L_fa starts after `fa_start_step`
+    steps. L_match (losses.matching_loss) teaches the features to match: each query's descriptor against
+    the features around its true position at every visible step, `matching_radius` cells each way, at the
+    model's `match_temperature`."""
 
     track_weight: float = 0.1
     visibility_weight: float = 1.0
     alignment_weight: float = 0.1
     iteration_gamma: float = 0.8
     fa_start_step: int = 0
+    matching_weight: float = 0.0
+    matching_radius: int = 2
 
     def check(self, key: str) -> None:
-        check_non_negative(key, self, "track_weight", "visibility_weight", "alignment_weight", "fa_start_step")
+        check_non_negative(key, self, "track_weight", "visibility_weight", "alignment_weight", "fa_start_step",
+                           "matching_weight")
+        check_positive(f"{key}.matching_radius", self.matching_radius)
+
         if not 0 < self.iteration_gamma <= 1:
             fail(f"{key}.iteration_gamma", f"must be in (0, 1], got {self.iteration_gamma}")
 

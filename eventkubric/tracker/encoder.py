@@ -1,4 +1,11 @@
-"""CNN encoder from C-channel event stacks to stride-4 feature maps, and the average-pooled pyramid."""
+"""CNN encoders from C-channel event stacks to stride-4 feature maps, and the average-pooled pyramid.
+
+Two encoders: `LocalEncoder` (the default) sees a bounded neighbourhood and normalises each pixel's
+feature vector on its own, so a feature describes the patch under it wherever the patch is; `WideEncoder`
+(instance norms over the whole map and a stride-8 branch) is the earlier design, kept for the ablation in
+docs/tracker.md: at 64x64 every one of its cells depends on the whole input, so an image shifted by a
+few pixels changes every feature and nothing matches.
+"""
 
 from __future__ import annotations
 
@@ -9,16 +16,28 @@ from torch import nn
 STRIDE = 4
 
 
-class ProjectedResidualBlock(nn.Module):
-    """Two 3x3 convolutions with instance norm, ReLU after the sum; a 1x1 projection on the skip whenever
-    the shape changes (ETAP's own block is etap_blocks.EtapResidualBlock)."""
+class ChannelNorm(nn.Module):
+    """Layer norm over the channels of each pixel alone: normalises without reading other places."""
 
-    def __init__(self, in_ch: int, out_ch: int, stride: int = 1) -> None:
+    def __init__(self, channels: int) -> None:
+        super().__init__()
+        self.norm = nn.LayerNorm(channels)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.norm(x.permute(0, 2, 3, 1)).permute(0, 3, 1, 2)
+
+
+class ProjectedResidualBlock(nn.Module):
+    """Two 3x3 convolutions with a norm (instance norm unless given), ReLU after the sum; a 1x1 projection
+    on the skip whenever the shape changes (ETAP's own block is etap_blocks.EtapResidualBlock)."""
+
+    def __init__(self, in_ch: int, out_ch: int, stride: int = 1,
+                 norm: type[nn.Module] = nn.InstanceNorm2d) -> None:
         super().__init__()
         self.conv1 = nn.Conv2d(in_ch, out_ch, 3, stride=stride, padding=1)
         self.conv2 = nn.Conv2d(out_ch, out_ch, 3, padding=1)
-        self.norm1 = nn.InstanceNorm2d(out_ch)
-        self.norm2 = nn.InstanceNorm2d(out_ch)
+        self.norm1 = norm(out_ch)
+        self.norm2 = norm(out_ch)
         self.skip = (nn.Identity() if stride == 1 and in_ch == out_ch
                      else nn.Conv2d(in_ch, out_ch, 1, stride=stride))
 
@@ -28,7 +47,7 @@ class ProjectedResidualBlock(nn.Module):
         return F.relu(y + self.skip(x))
 
 
-class EventEncoder(nn.Module):
+class WideEncoder(nn.Module):
     """[B, C, H, W] -> [B, feature_dim, ceil(H/4), ceil(W/4)].
 
     Stem at stride 2, a stage at stride 4 and one at stride 8 whose output is upsampled and fused with the
@@ -51,6 +70,25 @@ class EventEncoder(nn.Module):
         s8 = self.stage3(s4)
         up = F.interpolate(s8, size=s4.shape[-2:], mode="bilinear", align_corners=False)
         return self.fuse(torch.cat([s4, up], dim=1))
+
+
+class LocalEncoder(nn.Module):
+    """[B, C, H, W] -> [B, feature_dim, ceil(H/4), ceil(W/4)], each cell from a 3x3 stem and two stride-2
+    residual stages with per-pixel norms: a receptive field of 21 px, and no statistic of the whole map."""
+
+    def __init__(self, in_channels: int, width: int, feature_dim: int) -> None:
+        super().__init__()
+        w1, w2 = width, width * 2
+        self.stem = nn.Sequential(nn.Conv2d(in_channels, w1, 3, padding=1), ChannelNorm(w1), nn.ReLU())
+        self.stage1 = ProjectedResidualBlock(w1, w2, stride=2, norm=ChannelNorm)
+        self.stage2 = ProjectedResidualBlock(w2, w2, stride=2, norm=ChannelNorm)
+        self.head = nn.Conv2d(w2, feature_dim, 1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.head(self.stage2(self.stage1(self.stem(x))))
+
+
+ENCODERS = {"local": LocalEncoder, "wide": WideEncoder}
 
 
 def feature_pyramid(fmaps: torch.Tensor, levels: int) -> list[torch.Tensor]:

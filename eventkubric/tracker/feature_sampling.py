@@ -36,12 +36,17 @@ def neighbourhood_offsets(radius: int, device: torch.device, dtype: torch.dtype)
 
 
 def correlation(pyramid: list[torch.Tensor], xy: torch.Tensor, descriptors: torch.Tensor,
-                radius: int) -> torch.Tensor:
-    """Dot products of each descriptor with its (2r+1)^2 neighbourhood on every pyramid level.
+                radius: int, cosine: bool = True) -> torch.Tensor:
+    """Similarities of each descriptor with its (2r+1)^2 neighbourhood on every pyramid level.
 
     pyramid: levels of [B, S, D, h_l, w_l]; xy [B, S, N, 2]; descriptors [B, S, N, D]
-    -> [B, S, N, levels * (2r+1)^2], scaled by 1/sqrt(D).
+    -> [B, S, N, levels * (2r+1)^2]. `cosine`: cosines, so a place ranks by how it matches, not by how
+    strong its features are (a component shared by every cell dominates raw dot products); otherwise dot
+    products scaled by 1/sqrt(D).
     """
+    if cosine:
+        pyramid = [F.normalize(level, dim=2) for level in pyramid]
+        descriptors = F.normalize(descriptors, dim=-1)
     b, s, n, d = descriptors.shape
     offsets = neighbourhood_offsets(radius, xy.device, xy.dtype)
     k = offsets.shape[0]
@@ -55,4 +60,19 @@ def correlation(pyramid: list[torch.Tensor], xy: torch.Tensor, descriptors: torc
                                 padding_mode="zeros", align_corners=False)  # [B*S, D, N, K]
         corr = torch.einsum("bdnk,bnd->bnk", sampled, descriptors.reshape(b * s, n, d))
         out.append(corr.reshape(b, s, n, k))
-    return torch.cat(out, dim=-1) / d ** 0.5
+    return torch.cat(out, dim=-1) / (1.0 if cosine else d ** 0.5)
+
+
+def match_probabilities(corr: torch.Tensor, levels: int, temperature: float) -> torch.Tensor:
+    """[B, S, N, levels * K] similarities -> the same shape, softmax(similarity / temperature) per level:
+    where the descriptor matches, as a bump over the neighbourhood whatever the similarities' scale."""
+    return torch.softmax(corr.unflatten(-1, (levels, -1)) / temperature, dim=-1).flatten(-2)
+
+
+def expected_offsets(probabilities: torch.Tensor, levels: int, radius: int) -> torch.Tensor:
+    """[B, S, N, levels * (2r+1)^2] match probabilities -> [B, S, N, levels, 2]: per level, the mean
+    (dx, dy) in input pixels of the neighbourhood's cells weighted by them, the displacement that the
+    level's best match asks for."""
+    offsets = neighbourhood_offsets(radius, probabilities.device, probabilities.dtype)
+    cells = STRIDE * 2.0 ** torch.arange(levels, device=probabilities.device, dtype=probabilities.dtype)
+    return (probabilities.unflatten(-1, (levels, -1)) @ offsets) * cells[:, None]

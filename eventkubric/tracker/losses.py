@@ -11,8 +11,12 @@ from collections.abc import Callable
 import torch
 import torch.nn.functional as F
 
-from eventkubric.tracker.feature_sampling import sample_features
+from eventkubric.tracker.encoder import STRIDE
+from eventkubric.tracker.feature_sampling import neighbourhood_offsets, sample_features
 from eventkubric.tracker.model import TrackerOutput
+
+
+Sampler = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]  # (fmaps, xy) -> features at xy
 
 
 def _masked_mean(values: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -91,10 +95,36 @@ def feature_alignment_loss(descriptors: torch.Tensor, twin_descriptors: torch.Te
 
 def twin_descriptors(fmaps: torch.Tensor, tracks: torch.Tensor, twin_fmaps: torch.Tensor,
                      twin_tracks: torch.Tensor, time_index: torch.Tensor | None = None,
-                     sample: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] = sample_features
+                     sample: Sampler = sample_features
                      ) -> tuple[torch.Tensor, torch.Tensor]:
     """Descriptors at the ground-truth tracks of a sample and of its twin (track k of the twin is track k
     of the sample), both in the twin's step order so entry j of one pairs with entry j of the other.
     `sample(fmaps, xy)` reads features where the model reads its own (the model's `descriptors`)."""
     d = mirror_steps(sample(fmaps, tracks), time_index)
     return d, sample(twin_fmaps, twin_tracks)
+
+
+def matching_loss(sample: Sampler, fmaps: torch.Tensor, gt_tracks: torch.Tensor, gt_visibility: torch.Tensor,
+                  queries: torch.Tensor, radius: int, temperature: float,
+                  track_mask: torch.Tensor | None = None) -> torch.Tensor:
+    """L_match: at every visible step after its query, each query's descriptor is compared (cosine over
+    `temperature`) with the features at its true position and at the (2r+1)^2 - 1 places one to r cells
+    (STRIDE px) around it; the loss is the cross-entropy of picking the true one. It asks of the features
+    exactly what the correlation needs, distinct neighbours and a stable look over time, which the track
+    loss teaches only through the update transformer. `sample(fmaps, xy)` reads features as the model does.
+    """
+    b, t, n, _ = gt_tracks.shape
+    q_t = queries[..., 0].round().long().clamp(0, t - 1)
+    at_query = sample(fmaps, queries[:, None, :, 1:].expand(b, t, n, 2))
+    query_desc = at_query.gather(1, q_t[:, None, :, None].expand(b, 1, n, at_query.shape[-1]))  # [B, 1, N, D]
+    offsets = neighbourhood_offsets(radius, gt_tracks.device, gt_tracks.dtype) * STRIDE
+    k = offsets.shape[0]
+    around = sample(fmaps, (gt_tracks[:, :, :, None] + offsets).reshape(b, t, n * k, 2)).reshape(b, t, n, k, -1)
+    logits = F.cosine_similarity(around, query_desc[:, :, :, None], dim=-1, eps=1e-8) / temperature
+    target = torch.full((b, t, n), k // 2, dtype=torch.long, device=gt_tracks.device)
+    error = F.cross_entropy(logits.flatten(0, 2), target.flatten(), reduction="none").reshape(b, t, n)
+    steps = torch.arange(t, device=gt_tracks.device)[None, :, None]
+    mask = (gt_visibility > 0.5) & (steps > q_t[:, None, :])
+    if track_mask is not None:
+        mask &= track_mask[:, None, :] > 0.5
+    return _masked_mean(error, mask)

@@ -17,8 +17,8 @@ from torch import nn
 from eventkubric.errors import InputError
 from eventkubric.tracker.config import ModelConfig
 from eventkubric.tracker.embeddings import fourier_features, sincos_1d, sincos_2d
-from eventkubric.tracker.encoder import EventEncoder, feature_pyramid
-from eventkubric.tracker.feature_sampling import correlation, sample_features
+from eventkubric.tracker.encoder import ENCODERS, feature_pyramid
+from eventkubric.tracker.feature_sampling import correlation, expected_offsets, match_probabilities, sample_features
 from eventkubric.tracker.transformer import UpdateTransformer
 
 
@@ -57,16 +57,18 @@ class EtapStyleTracker(nn.Module):
         super().__init__()
         self.cfg = cfg
         d, h = cfg.feature_dim, cfg.hidden_dim
-        self.encoder = EventEncoder(cfg.in_channels, cfg.encoder_width, d)
+        self.encoder = ENCODERS[cfg.encoder](cfg.in_channels, cfg.encoder_width, d)
         corr_dim = cfg.pyramid_levels * (2 * cfg.corr_radius + 1) ** 2
         disp_dim = 2 * (2 * cfg.displacement_frequencies + 1)
-        self.token_proj = nn.Linear(disp_dim + corr_dim + d + 1, h)
+        self.token_proj = nn.Linear(disp_dim + 2 * corr_dim + d + 1, h)
         self.transformer = UpdateTransformer(h, cfg.num_heads, cfg.mlp_ratio, cfg.num_blocks,
                                              cfg.num_virtual_tracks)
         self.out_norm = nn.LayerNorm(h)
         self.head = nn.Linear(h, 2 + d)
         nn.init.normal_(self.head.weight, std=0.01)
         nn.init.zeros_(self.head.bias)
+        # how far each level's expected offset moves a point per iteration, learnt; level 0 starts at 1
+        self.peak_gain = nn.Parameter(torch.eye(1, cfg.pyramid_levels)[0])
         self.desc_update = nn.Sequential(nn.LayerNorm(d), nn.Linear(d, d), nn.GELU())
         self.vis_head = nn.Linear(d, 1)
 
@@ -165,13 +167,15 @@ class EtapStyleTracker(nn.Module):
         estimates = []
         for _ in range(iterations):
             coords = coords.detach()
-            corr = correlation(pyramid, coords, desc, cfg.corr_radius)
+            corr = correlation(pyramid, coords, desc, cfg.corr_radius, cfg.correlation == "cosine")
+            match = match_probabilities(corr, cfg.pyramid_levels, cfg.match_temperature)
             disp = fourier_features(coords - coords[:, :1], cfg.displacement_frequencies)
-            tokens = self.token_proj(torch.cat([disp, corr, desc, vis[..., None]], dim=-1))
+            tokens = self.token_proj(torch.cat([disp, corr, match, desc, vis[..., None]], dim=-1))
             tokens = tokens + sincos_2d(coords, cfg.hidden_dim) + time_code
             out = self.transformer(tokens.transpose(1, 2), active).transpose(1, 2)
             delta = self.head(self.out_norm(out))
-            coords = coords + delta[..., :2]
+            step = (self.peak_gain[:, None] * expected_offsets(match, cfg.pyramid_levels, cfg.corr_radius)).sum(-2)
+            coords = coords + step + delta[..., :2]
             desc = desc + self.desc_update(delta[..., 2:])
             logits = self.vis_head(desc).squeeze(-1)
             vis = torch.sigmoid(logits).detach()

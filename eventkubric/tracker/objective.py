@@ -6,15 +6,15 @@ import torch
 from torch import nn
 
 from eventkubric.tracker.config import LossConfig
-from eventkubric.tracker.losses import (feature_alignment_loss, mirror_steps, track_loss, twin_descriptors,
-                                        visibility_loss)
+from eventkubric.tracker.losses import (feature_alignment_loss, matching_loss, mirror_steps, track_loss,
+                                        twin_descriptors, visibility_loss)
 from eventkubric.tracker.variants import Tracker
 
 
 class TrainingObjective(nn.Module):
-    """forward(batch, align) -> {'total', 'track', 'visibility', 'alignment'} scalar tensors.
+    """forward(batch, align) -> {'total', 'track', 'visibility', 'alignment', 'matching'} scalar tensors.
 
-    L = w_tp L_tp + w_vis L_vis + w_fa L_fa. L_fa needs the batch's `twin_*` entries (the loader's
+    L = w_tp L_tp + w_vis L_vis + w_fa L_fa + w_m L_match. L_fa needs the batch's `twin_*` entries (the loader's
     time-inverted rotated twin); `align` False (before `fa_start_step`) or no twin leaves it at 0.
     The loader's `track_mask` (padded tracks) is honoured everywhere.
     """
@@ -41,7 +41,14 @@ class TrainingObjective(nn.Module):
             losses["alignment"] = feature_alignment_loss(d, d_twin, mask)
         else:
             losses["alignment"] = tracks.new_zeros(())
+        if self.cfg.matching_weight > 0:
+            losses["matching"] = matching_loss(self.tracker.descriptors, out.fmaps, tracks, visibility, queries,
+                                               self.cfg.matching_radius, self.tracker.cfg.match_temperature,
+                                               track_mask)
+        else:
+            losses["matching"] = tracks.new_zeros(())
         losses["total"] = (self.cfg.track_weight * losses["track"]
                            + self.cfg.visibility_weight * losses["visibility"]
-                           + self.cfg.alignment_weight * losses["alignment"])
+                           + self.cfg.alignment_weight * losses["alignment"]
+                           + self.cfg.matching_weight * losses["matching"])
         return losses

@@ -137,7 +137,54 @@ class SpotScene:
         return xy, visible
 
 
-def render_stack(scene: BlobScene | SpotScene, num_steps: int, channels: int, k: int = 0, inverted: bool = False,
+class RigidTextureScene:
+    """A band-limited random texture under one rigid motion (rotation about a centre plus translation).
+
+    The texture sums plane waves of random directions and wavelengths of 7-30 px, so it is distinct
+    everywhere (unlike `BlobScene`'s two-wave textures, which repeat within a few cells) and a point's
+    neighbourhood identifies it. Speeds span sub-pixel to several pixels per step and rotations up to
+    3 degrees per step: the motions the tracker's test asks it to follow. Every point stays visible while
+    it is inside the image.
+    """
+
+    waves = 24
+
+    def __init__(self, rng: np.random.Generator, width: int, height: int, _: int = 0) -> None:
+        self.width, self.height = width, height
+        angle = rng.uniform(0, 2 * np.pi, self.waves)
+        magnitude = rng.uniform(0.2, 0.9, self.waves)  # rad/px
+        self.freq = magnitude[:, None] * np.stack([np.cos(angle), np.sin(angle)], axis=-1)  # [K, 2]
+        self.phase = rng.uniform(0, 2 * np.pi, self.waves)
+        self.amplitude = rng.uniform(0.5, 1.0, self.waves) * 0.3 / np.sqrt(self.waves)
+        heading = rng.uniform(0, 2 * np.pi)
+        self.velocity = rng.uniform(0.2, 3.0) * np.array([np.cos(heading), np.sin(heading)])  # px/step
+        self.spin = np.deg2rad(rng.uniform(-3.0, 3.0))  # rad/step
+        self.centre = rng.uniform(0.3, 0.7, 2) * np.array([width, height])
+
+    def _rotate(self, xy: np.ndarray, angle: np.ndarray | float) -> np.ndarray:
+        c, s = np.cos(angle), np.sin(angle)
+        d = xy - self.centre
+        return self.centre + np.stack([c * d[..., 0] - s * d[..., 1], s * d[..., 0] + c * d[..., 1]], axis=-1)
+
+    def position(self, points: np.ndarray, tau: np.ndarray | float) -> np.ndarray:
+        """Where the texture point at `points` (its place at tau = 0) is at time tau (in steps)."""
+        tau = np.asarray(tau, dtype=np.float64)[..., None]
+        return self._rotate(points, self.spin * tau[..., 0]) + self.velocity * tau
+
+    def intensity(self, xy: np.ndarray, tau: float) -> np.ndarray:
+        """I at pixel positions xy [..., 2] and time tau: the texture at the point now there."""
+        source = self._rotate(xy - self.velocity * tau, -self.spin * tau)
+        return 0.5 + (self.amplitude * np.sin(source @ self.freq.T + self.phase)).sum(-1)
+
+    def tracks(self, rng: np.random.Generator, num_tracks: int, num_steps: int):
+        """[T, N, 2] positions and [T, N] visibility (inside the image) of points visible at step 0."""
+        start = rng.uniform(0, 1, (num_tracks, 2)) * np.array([self.width - 1, self.height - 1])
+        xy = self.position(start[None], np.arange(num_steps, dtype=np.float64)[:, None])
+        visible = ((xy >= 0) & (xy <= np.array([self.width - 1, self.height - 1]))).all(-1)
+        return xy, visible
+
+
+def render_stack(scene: BlobScene | SpotScene | RigidTextureScene, num_steps: int, channels: int, k: int = 0, inverted: bool = False,
                  scale: float = 1.0) -> np.ndarray:
     """[T, C, H', W'] stacks of the scene, or of its time-inverted twin rotated by k quarter turns."""
     w, h = (scene.width, scene.height) if k % 2 == 0 else (scene.height, scene.width)
@@ -223,3 +270,9 @@ class MovingSpotsDataset(MovingBlobsDataset):
     """`MovingBlobsDataset` items of `SpotScene`s (num_blobs spots): the positive control's data."""
 
     scene_type = SpotScene
+
+
+class RigidTextureDataset(MovingBlobsDataset):
+    """`MovingBlobsDataset` items of `RigidTextureScene`s: the analytic matching check's data."""
+
+    scene_type = RigidTextureScene

@@ -28,7 +28,8 @@ from eventkubric.tracker.objective import TrainingObjective
 from eventkubric.tracker.sampler import ResumableSampler
 from eventkubric.tracker.variants import build_tracker, load_initial_weights
 
-LOG_COLUMNS = ["step", "epoch", "lr", "total", "track", "visibility", "alignment", "seconds"]
+LOSS_NAMES = ["total", "track", "visibility", "alignment", "matching"]  # TrainingObjective's outputs
+LOG_COLUMNS = ["step", "epoch", "lr", *LOSS_NAMES, "seconds"]
 
 
 def to_device(batch, device: torch.device):
@@ -160,11 +161,10 @@ def train(cfg: TrackerConfig, dataset: Dataset, run_dir: str | Path, stop_after:
             optimiser.step()
             schedule.step()
             step, position = step + 1, position + 1
-            names = ["total", "track", "visibility", "alignment"]
-            values = distributed.mean_over_ranks(torch.stack([losses[k].detach() for k in names])).tolist()
+            values = distributed.mean_over_ranks(torch.stack([losses[k].detach() for k in LOSS_NAMES])).tolist()
             if ctx.is_main and (step % cfg.train.log_every == 0 or step == target):
                 log.append({"step": step, "epoch": epoch, "lr": f"{lr:.6e}",
-                            **{k: f"{v:.8f}" for k, v in zip(names, values)},
+                            **{k: f"{v:.8f}" for k, v in zip(LOSS_NAMES, values)},
                             "seconds": f"{time.perf_counter() - started:.3f}"})
             bar.set_postfix(loss=f"{values[0]:.4f}", refresh=False)
             bar.update(1)
