@@ -73,22 +73,21 @@ class WideEncoder(nn.Module):
 
 
 class LocalEncoder(nn.Module):
-    """[B, C, H, W] -> [B, feature_dim, ceil(H/4), ceil(W/4)], each cell from a 3x3 stem and two stride-2
-    residual stages with per-pixel norms: a receptive field of 21 px, and no statistic of the whole map."""
+    """[B, C, H, W] -> [B, feature_dim, ceil(H/s), ceil(W/s)] at stride s in (1, 2, 4): a 3x3 stem and
+    two residual stages with per-pixel norms, each stage halving the map while the stride asks for it.
+    A cell sees 21 px at stride 4 (13 at stride 2, 9 at stride 1), and no statistic of the whole map."""
 
-    def __init__(self, in_channels: int, width: int, feature_dim: int) -> None:
+    def __init__(self, in_channels: int, width: int, feature_dim: int, stride: int = STRIDE) -> None:
         super().__init__()
         w1, w2 = width, width * 2
         self.stem = nn.Sequential(nn.Conv2d(in_channels, w1, 3, padding=1), ChannelNorm(w1), nn.ReLU())
-        self.stage1 = ProjectedResidualBlock(w1, w2, stride=2, norm=ChannelNorm)
-        self.stage2 = ProjectedResidualBlock(w2, w2, stride=2, norm=ChannelNorm)
+        self.stage1 = ProjectedResidualBlock(w1, w2, stride=2 if stride >= 2 else 1, norm=ChannelNorm)
+        self.stage2 = ProjectedResidualBlock(w2, w2, stride=2 if stride >= 4 else 1, norm=ChannelNorm)
         self.head = nn.Conv2d(w2, feature_dim, 1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.head(self.stage2(self.stage1(self.stem(x))))
 
-
-ENCODERS = {"local": LocalEncoder, "wide": WideEncoder}
 
 
 def feature_pyramid(fmaps: torch.Tensor, levels: int) -> list[torch.Tensor]:

@@ -105,6 +105,24 @@ def evaluate(model: torch.nn.Module, dataset: Dataset, query_mode: str = "first"
     return result
 
 
+@torch.no_grad()
+def mean_error_px(model: torch.nn.Module | None, dataset: Dataset) -> float:
+    """Mean distance in input pixels between predicted and true positions at the visible steps after each
+    track's query, over every item of `dataset` (padded tracks left out); `model` None scores zero motion.
+    TAP-Vid's thresholds saturate at 16 px and hide sub-pixel precision; this reads both ends."""
+    errors = []
+    for i in range(len(dataset)):
+        batch = {k: v[None] for k, v in dataset[i].items() if torch.is_tensor(v)}
+        pred = zero_motion(batch)[0] if model is None else tracker_predictions(model.eval(), batch)[0]
+        tracks, queries = batch["tracks"], batch["queries"]
+        after = torch.arange(tracks.shape[1])[None, :, None] > queries[..., 0].round()[:, None, :]
+        scored = (batch["visibility"] > 0.5) & after
+        if "track_mask" in batch:
+            scored &= batch["track_mask"][:, None, :] > 0.5
+        errors.append((pred - tracks).norm(dim=-1)[scored])
+    return float(torch.cat(errors).mean())
+
+
 def format_summary(result: dict) -> str:
     """A small table of the headline numbers for the terminal."""
     lines = [f"{'':<18}" + "".join(f"{k:>28}" for k in SUMMARY_KEYS)]

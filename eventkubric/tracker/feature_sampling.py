@@ -36,7 +36,7 @@ def neighbourhood_offsets(radius: int, device: torch.device, dtype: torch.dtype)
 
 
 def correlation(pyramid: list[torch.Tensor], xy: torch.Tensor, descriptors: torch.Tensor,
-                radius: int, cosine: bool = True) -> torch.Tensor:
+                radius: int, cosine: bool = True, stride: int = STRIDE) -> torch.Tensor:
     """Similarities of each descriptor with its (2r+1)^2 neighbourhood on every pyramid level.
 
     pyramid: levels of [B, S, D, h_l, w_l]; xy [B, S, N, 2]; descriptors [B, S, N, D]
@@ -52,7 +52,7 @@ def correlation(pyramid: list[torch.Tensor], xy: torch.Tensor, descriptors: torc
     k = offsets.shape[0]
     out = []
     for level, fmap in enumerate(pyramid):
-        cell = STRIDE * 2 ** level
+        cell = stride * 2 ** level
         points = xy.unsqueeze(3) + offsets * cell  # [B, S, N, K, 2]
         grid = _normalise(points, fmap, cell).reshape(b * s, n, k, 2)
         h, w = fmap.shape[-2:]
@@ -69,10 +69,10 @@ def match_probabilities(corr: torch.Tensor, levels: int, temperature: float) -> 
     return torch.softmax(corr.unflatten(-1, (levels, -1)) / temperature, dim=-1).flatten(-2)
 
 
-def expected_offsets(probabilities: torch.Tensor, levels: int, radius: int) -> torch.Tensor:
+def expected_offsets(probabilities: torch.Tensor, levels: int, radius: int, stride: int = STRIDE) -> torch.Tensor:
     """[B, S, N, levels * (2r+1)^2] match probabilities -> [B, S, N, levels, 2]: per level, the mean
     (dx, dy) in input pixels of the neighbourhood's cells weighted by them, the displacement that the
     level's best match asks for."""
     offsets = neighbourhood_offsets(radius, probabilities.device, probabilities.dtype)
-    cells = STRIDE * 2.0 ** torch.arange(levels, device=probabilities.device, dtype=probabilities.dtype)
+    cells = stride * 2.0 ** torch.arange(levels, device=probabilities.device, dtype=probabilities.dtype)
     return (probabilities.unflatten(-1, (levels, -1)) @ offsets) * cells[:, None]

@@ -11,7 +11,6 @@ from collections.abc import Callable
 import torch
 import torch.nn.functional as F
 
-from eventkubric.tracker.encoder import STRIDE
 from eventkubric.tracker.feature_sampling import neighbourhood_offsets, sample_features
 from eventkubric.tracker.model import TrackerOutput
 
@@ -105,11 +104,11 @@ def twin_descriptors(fmaps: torch.Tensor, tracks: torch.Tensor, twin_fmaps: torc
 
 
 def matching_loss(sample: Sampler, fmaps: torch.Tensor, gt_tracks: torch.Tensor, gt_visibility: torch.Tensor,
-                  queries: torch.Tensor, radius: int, temperature: float,
+                  queries: torch.Tensor, radius: int, temperature: float, stride: int,
                   track_mask: torch.Tensor | None = None) -> torch.Tensor:
     """L_match: at every visible step after its query, each query's descriptor is compared (cosine over
     `temperature`) with the features at its true position and at the (2r+1)^2 - 1 places one to r cells
-    (STRIDE px) around it; the loss is the cross-entropy of picking the true one. It asks of the features
+    (`stride` px each) around it; the loss is the cross-entropy of picking the true one. It asks of the features
     exactly what the correlation needs, distinct neighbours and a stable look over time, which the track
     loss teaches only through the update transformer. `sample(fmaps, xy)` reads features as the model does.
     """
@@ -117,7 +116,7 @@ def matching_loss(sample: Sampler, fmaps: torch.Tensor, gt_tracks: torch.Tensor,
     q_t = queries[..., 0].round().long().clamp(0, t - 1)
     at_query = sample(fmaps, queries[:, None, :, 1:].expand(b, t, n, 2))
     query_desc = at_query.gather(1, q_t[:, None, :, None].expand(b, 1, n, at_query.shape[-1]))  # [B, 1, N, D]
-    offsets = neighbourhood_offsets(radius, gt_tracks.device, gt_tracks.dtype) * STRIDE
+    offsets = neighbourhood_offsets(radius, gt_tracks.device, gt_tracks.dtype) * stride
     k = offsets.shape[0]
     around = sample(fmaps, (gt_tracks[:, :, :, None] + offsets).reshape(b, t, n * k, 2)).reshape(b, t, n, k, -1)
     logits = F.cosine_similarity(around, query_desc[:, :, :, None], dim=-1, eps=1e-8) / temperature

@@ -17,7 +17,7 @@ from torch import nn
 from eventkubric.errors import InputError
 from eventkubric.tracker.config import ModelConfig
 from eventkubric.tracker.embeddings import fourier_features, sincos_1d, sincos_2d
-from eventkubric.tracker.encoder import ENCODERS, feature_pyramid
+from eventkubric.tracker.encoder import LocalEncoder, WideEncoder, feature_pyramid
 from eventkubric.tracker.feature_sampling import correlation, expected_offsets, match_probabilities, sample_features
 from eventkubric.tracker.transformer import UpdateTransformer
 
@@ -57,7 +57,9 @@ class EtapStyleTracker(nn.Module):
         super().__init__()
         self.cfg = cfg
         d, h = cfg.feature_dim, cfg.hidden_dim
-        self.encoder = ENCODERS[cfg.encoder](cfg.in_channels, cfg.encoder_width, d)
+        self.stride = cfg.feature_stride
+        self.encoder = (LocalEncoder(cfg.in_channels, cfg.encoder_width, d, self.stride) if cfg.encoder == "local"
+                        else WideEncoder(cfg.in_channels, cfg.encoder_width, d))
         corr_dim = cfg.pyramid_levels * (2 * cfg.corr_radius + 1) ** 2
         disp_dim = 2 * (2 * cfg.displacement_frequencies + 1)
         self.token_proj = nn.Linear(disp_dim + 2 * corr_dim + d + 1, h)
@@ -97,7 +99,7 @@ class EtapStyleTracker(nn.Module):
         q_t = queries[..., 0].round().long().clamp(0, t - 1)
         q_xy = queries[..., 1:]
         real = torch.ones_like(q_t, dtype=torch.bool) if track_mask is None else track_mask > 0.5
-        at_query = sample_features(fmaps, q_xy[:, None].expand(b, t, n, 2))  # [B, T, N, D]
+        at_query = self.descriptors(fmaps, q_xy[:, None].expand(b, t, n, 2))  # [B, T, N, D]
         query_desc = at_query.gather(1, q_t[:, None, :, None].expand(b, 1, n, at_query.shape[-1]))[:, 0]
 
         tracks = q_xy[:, None].repeat(1, t, 1, 1)
@@ -124,7 +126,7 @@ class EtapStyleTracker(nn.Module):
 
     def descriptors(self, fmaps: torch.Tensor, xy: torch.Tensor) -> torch.Tensor:
         """Features [B, T, N, D] at pixel positions xy [B, T, N, 2], read as the tracker reads them."""
-        return sample_features(fmaps, xy)
+        return sample_features(fmaps, xy, self.stride)
 
     def _initial_state(self, start: int, q_t: torch.Tensor, q_xy: torch.Tensor, query_desc: torch.Tensor,
                        previous: WindowOutput | None):
@@ -151,6 +153,27 @@ class EtapStyleTracker(nn.Module):
         coords = torch.where(before[..., None], q_xy[:, None], coords)
         return coords, vis, desc
 
+    def _chain(self, pyramid: list[torch.Tensor], coords: torch.Tensor, desc: torch.Tensor, start: int,
+               first: int, q_t: torch.Tensor) -> torch.Tensor:
+        """Start each window step where the features match, step by step from `first` on.
+
+        Step s begins at step s - 1's estimate moved by the finest level's expected offset on step s's
+        features: what a point moves between two steps lies within the correlation's reach even when
+        what it moves over a window does not. Steps at or before a track's query keep their position.
+        """
+        cfg = self.cfg
+        coords = coords.detach().clone()
+        with torch.no_grad():
+            for step in range(first, cfg.window):
+                xy = coords[:, step - 1:step]
+                corr = correlation([pyramid[0][:, step:step + 1]], xy, desc[:, step:step + 1], cfg.corr_radius,
+                                   cfg.correlation == "cosine", self.stride)
+                match = match_probabilities(corr, 1, cfg.match_temperature)
+                xy = xy + expected_offsets(match, 1, cfg.corr_radius, self.stride)[..., 0, :]
+                after_query = (start + step > q_t)[:, None, :, None]
+                coords[:, step:step + 1] = torch.where(after_query, xy, coords[:, step:step + 1])
+        return coords
+
     def _track_window(self, fmaps: torch.Tensor, start: int, q_t: torch.Tensor, q_xy: torch.Tensor,
                       query_desc: torch.Tensor, previous: WindowOutput | None, iterations: int,
                       real: torch.Tensor) -> WindowOutput:
@@ -163,18 +186,21 @@ class EtapStyleTracker(nn.Module):
                    for level in feature_pyramid(win.flatten(0, 1), cfg.pyramid_levels)]
         active = (q_t < start + s) & real
         coords, vis, desc = self._initial_state(start, q_t, q_xy, query_desc, previous)
+        first = 1 if previous is None else s - cfg.stride
+        coords = self._chain(pyramid, coords, desc, start, first, q_t)
         time_code = sincos_1d(torch.arange(s, device=fmaps.device), cfg.hidden_dim)[None, :, None]
         estimates = []
         for _ in range(iterations):
             coords = coords.detach()
-            corr = correlation(pyramid, coords, desc, cfg.corr_radius, cfg.correlation == "cosine")
+            corr = correlation(pyramid, coords, desc, cfg.corr_radius, cfg.correlation == "cosine", self.stride)
             match = match_probabilities(corr, cfg.pyramid_levels, cfg.match_temperature)
             disp = fourier_features(coords - coords[:, :1], cfg.displacement_frequencies)
             tokens = self.token_proj(torch.cat([disp, corr, match, desc, vis[..., None]], dim=-1))
             tokens = tokens + sincos_2d(coords, cfg.hidden_dim) + time_code
             out = self.transformer(tokens.transpose(1, 2), active).transpose(1, 2)
             delta = self.head(self.out_norm(out))
-            step = (self.peak_gain[:, None] * expected_offsets(match, cfg.pyramid_levels, cfg.corr_radius)).sum(-2)
+            step = (self.peak_gain[:, None]
+                    * expected_offsets(match, cfg.pyramid_levels, cfg.corr_radius, self.stride)).sum(-2)
             coords = coords + step + delta[..., :2]
             desc = desc + self.desc_update(delta[..., 2:])
             logits = self.vis_head(desc).squeeze(-1)

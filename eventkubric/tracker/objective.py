@@ -43,7 +43,7 @@ class TrainingObjective(nn.Module):
             losses["alignment"] = tracks.new_zeros(())
         if self.cfg.matching_weight > 0:
             losses["matching"] = matching_loss(self.tracker.descriptors, out.fmaps, tracks, visibility, queries,
-                                               self.cfg.matching_radius, self.tracker.cfg.match_temperature,
+                                               self.cfg.matching_radius, self.tracker.cfg.match_temperature, self.tracker.stride,
                                                track_mask)
         else:
             losses["matching"] = tracks.new_zeros(())
