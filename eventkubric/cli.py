@@ -23,6 +23,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "stats": ("eventkubric.dataset.stats", "dataset statistics, printed and plotted"),
     "export-etap": ("eventkubric.dataset.etap_export", "write the layout the public ETAP code reads"),
     "export": ("eventkubric.dataset.export_formats", "events as EVT 3.0 or DSEC h5, for other tools"),
+    "import": ("eventkubric.dataset.import_recording", "a real event recording as an events-only sample"),
     "bench": ("eventkubric.bench.command", "stage benchmarks"),
     "train": ("eventkubric.tracker.train_command", "train the ETAP-style tracker"),
     "evaluate": ("eventkubric.tracker.evaluate_command", "evaluate a tracker checkpoint"),

@@ -135,6 +135,7 @@ ENCODINGS: dict[str, Encoding] = {
 }
 ENCODING_ATTRS = ("encoding", "scale", "offset", "max_error", "error_units")  # attrs of an encoded dataset
 
+RECORDING = "recording"  # attr `kind` of a sample imported from a real camera: events only (RECORDING_ATTRS)
 ATTR_SPECS: tuple[Attr, ...] = (
     Attr("format_version", "int", f"sample-file format, {FORMAT_VERSION}"),
     Attr("eventkubric_version", "str", "package version that wrote the file"),
@@ -166,8 +167,17 @@ ATTR_SPECS: tuple[Attr, ...] = (
          "upsample.max_motion_px between consecutive upsampled frames", required=False),
     Attr("motion_max_step_px", "float", "px, largest step of a pixel between consecutive upsampled frames",
          required=False),
+    Attr("kind", "str", f"'{RECORDING}': an imported real recording (events only); absent: a generated sample",
+         required=False),
+    Attr("source", "json", "a recording's origin: file name, sha256, format, reader, header, where its sensor "
+         "size came from", required=False),
+    Attr("time_origin_us", "int", "us on the recording's own clock of t = 0 (its first event)", required=False),
 )
 ATTRS = tuple(a.name for a in ATTR_SPECS if a.required)
+# What a recording holds instead: no frames, tracks, camera or objects, and fps/num_frames only as the clock
+# that preview and the loader step through (contract.recording.frame_times).
+RECORDING_ATTRS = ("format_version", "eventkubric_version", "kind", "width", "height", "fps", "num_frames",
+                   "source", "time_origin_us")
 EVENTS_WIDTH_ATTR = "width"  # format 2: attr of the events group, px; pixel index = y * width + x
 ATTR = SimpleNamespace(**{a.name: a.name for a in ATTR_SPECS})  # attr names: h5.attrs[ATTR.fps]; a typo raises
 
