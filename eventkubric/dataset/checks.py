@@ -17,10 +17,12 @@ import numpy as np
 from eventkubric.contract.codecs import encoding_attrs, encoding_of, read_frames
 from eventkubric.contract.event_codec import ENCODING
 from eventkubric.contract.event_window import EventWindow
+from eventkubric.contract.recording import frame_times, is_recording
 from eventkubric.contract.sample_file import open_sample
 from eventkubric.contract.schema import (ANNOTATIONS, ATTR, ATTRS, CAMERA_K, CAMERA_POSES, DEPTH, ENCODINGS, EVENTS,
                                          EVENTS_WIDTH_ATTR, FRAME_PASSES, FRAME_TIMESTAMPS, GROUPS, MS_TO_IDX,
-                                         OBJECT_IS_DYNAMIC, OBJECT_POSES, READABLE_VERSIONS, RGB, SEGMENTATION,
+                                         OBJECT_IS_DYNAMIC, OBJECT_POSES, READABLE_VERSIONS, RECORDING_ATTRS, RGB,
+                                         SEGMENTATION,
                                          TRACK_POINTS, TRACK_QUERIES, TRACK_SEGMENT, TRACK_VISIBLE, dtype_matches,
                                          shape_problem, stored_fields)
 from eventkubric.errors import SampleError
@@ -56,20 +58,22 @@ def _kept_annotations(h5: h5py.File, report: SampleReport) -> tuple[str, ...]:
 
 
 def _check_structure(h5: h5py.File, report: SampleReport) -> dict[str, int]:
-    for name in ATTRS:
+    """Attrs, groups and datasets; a recording (contract.recording) holds only its attrs and events."""
+    recording = is_recording(h5)
+    for name in RECORDING_ATTRS if recording else ATTRS:
         if name not in h5.attrs:
             report.problems.append(f"attr '{name}' missing")
-    for name in GROUPS:
+    for name in (EVENTS,) if recording else GROUPS:
         if name not in h5 or not isinstance(h5[name], h5py.Group):
             report.problems.append(f"group '{name}/' missing")
     sizes = {s: int(h5.attrs[a]) for s, a in (("T", "num_frames"), ("H", "height"), ("W", "width"))
              if a in h5.attrs}
-    kept = _kept_annotations(h5, report)
+    kept = () if recording else _kept_annotations(h5, report)
     version = int(h5.attrs.get(ATTR.format_version, 0))
     if version not in READABLE_VERSIONS:
         report.problems.append(f"format_version {version} is not one this validator knows {READABLE_VERSIONS}")
         return sizes
-    fields = stored_fields(version)
+    fields = {key: spec for key, spec in stored_fields(version).items() if not recording or spec.group == EVENTS}
     for key, spec in fields.items():
         if key not in h5:
             if not spec.optional or spec.name in kept:
@@ -109,7 +113,8 @@ def _check_events(h5: h5py.File, sizes: dict[str, int], report: SampleReport) ->
     window = EventWindow(h5)
     count = len(window)
     report.events = count
-    end_us = int(h5[FRAME_TIMESTAMPS.key][-1]) if h5[FRAME_TIMESTAMPS.key].shape[0] else 0
+    stamps = frame_times(h5)
+    end_us = int(stamps[-1]) if len(stamps) else 0
     ms_to_idx = h5[MS_TO_IDX.key][:].astype(np.int64)
     expected = np.zeros(len(ms_to_idx), dtype=np.int64)
     thresholds = np.arange(len(ms_to_idx), dtype=np.int64) * 1000
@@ -216,6 +221,9 @@ def check_sample(path: str | Path) -> SampleReport:
             report.split = str(h5.attrs.get(ATTR.split, ""))
             sizes = _check_structure(h5, report)
             if report.problems:
+                return report
+            if is_recording(h5):
+                _check_events(h5, sizes, report)
                 return report
             num_objects = h5[OBJECT_IS_DYNAMIC.key].shape[0]
             _check_frames(h5, sizes, num_objects, report)

@@ -16,8 +16,9 @@ import numpy as np
 from eventkubric.atomic import atomic_path
 from eventkubric.contract.event_window import EventWindow
 from eventkubric.contract.sample_file import open_sample
-from eventkubric.contract.schema import ATTR, FRAME_TIMESTAMPS, RGB, TRACK_POINTS, TRACK_VISIBLE
-from eventkubric.dataset.preview import draw_tracks, event_image, track_colours
+from eventkubric.contract.recording import frame_times
+from eventkubric.contract.schema import ATTR, RGB
+from eventkubric.dataset.preview import draw_tracks, event_image, some_tracks, track_colours
 
 COLUMNS = 2
 CELL_PX = 128  # the shorter image side after integer upscaling (at least 1x)
@@ -28,26 +29,26 @@ TRACKS = 12
 def _cell(path: Path, scale: int) -> np.ndarray:
     with open_sample(path) as h5:
         height, width = int(h5.attrs[ATTR.height]), int(h5.attrs[ATTR.width])
-        stamps = h5[FRAME_TIMESTAMPS.key][:]
+        stamps = frame_times(h5)
         last = min(TRACK_FRAMES, len(stamps) - 1)
         events = event_image(EventWindow(h5), int(stamps[0]), int(stamps[1]), height, width)
-        count = h5[TRACK_POINTS.key].shape[0]
-        chosen = np.unique(np.linspace(0, count - 1, min(TRACKS, count)).astype(int)) if count else []
-        points = h5[TRACK_POINTS.key][:][chosen]
-        visible = h5[TRACK_VISIBLE.key][:][chosen].astype(bool)
-        rgb = h5[RGB.key][0]
+        points, visible = some_tracks(h5, TRACKS, len(stamps))
+        rgb = h5[RGB.key][0] if RGB.key in h5 else np.zeros_like(events)  # a recording has no frames
     upscale = lambda image: np.ascontiguousarray(np.repeat(np.repeat(image, scale, 0), scale, 1))  # noqa: E731
     events = upscale(events)
-    draw_tracks(events, points, visible, last, scale, last, track_colours(len(chosen)))
+    draw_tracks(events, points, visible, last, scale, last, track_colours(len(points)))
     return np.concatenate([upscale(rgb), events], axis=1)
 
 
 def write_contact_sheet(paths: list[Path], out: Path) -> tuple[int, int]:
-    """Write the PNG for `paths` (all of one image size); returns its (height, width)."""
+    """Write the PNG for `paths` (upscaled as the first; smaller cells padded, as recordings of other
+    sensors are); returns its (height, width)."""
     with open_sample(paths[0]) as h5:
         height, width = int(h5.attrs[ATTR.height]), int(h5.attrs[ATTR.width])
     scale = max(1, CELL_PX // min(height, width))
     cells = [_cell(p, scale) for p in paths]
+    size = np.max([cell.shape for cell in cells], axis=0)
+    cells = [np.pad(cell, ((0, size[0] - cell.shape[0]), (0, size[1] - cell.shape[1]), (0, 0))) for cell in cells]
     cells += [np.zeros_like(cells[0])] * (-len(cells) % COLUMNS)
     rows = [np.concatenate(cells[i:i + COLUMNS], axis=1) for i in range(0, len(cells), COLUMNS)]
     sheet = np.concatenate(rows, axis=0)

@@ -16,9 +16,9 @@ import h5py
 import numpy as np
 
 from eventkubric.contract.event_window import EventWindow
+from eventkubric.contract.recording import frame_times
 from eventkubric.contract.sample_file import open_sample
-from eventkubric.contract.schema import (ATTR, EVENT_NOISE, EVENT_P, EVENT_X, EVENT_Y, FRAME_TIMESTAMPS, RGB,
-                                         TRACK_POINTS, TRACK_VISIBLE)
+from eventkubric.contract.schema import ATTR, EVENT_NOISE, EVENT_P, EVENT_X, EVENT_Y, RGB, TRACK_POINTS, TRACK_VISIBLE
 from eventkubric.errors import InputError
 
 POSITIVE = (255, 40, 40)
@@ -43,9 +43,21 @@ def event_image(events: EventWindow, start_us: int, stop_us: int, height: int, w
 
 
 def track_colours(count: int) -> np.ndarray:
+    if not count:
+        return np.zeros((0, 3), int)
     hues = (np.arange(count) * 179 // max(count, 1)).astype(np.uint8)
     hsv = np.stack([hues, np.full(count, 220, np.uint8), np.full(count, 255, np.uint8)], axis=-1)
     return cv2.cvtColor(hsv[None], cv2.COLOR_HSV2RGB)[0].astype(int)
+
+
+def some_tracks(h5: h5py.File, most: int, num_frames: int) -> tuple[np.ndarray, np.ndarray]:
+    """Points [n, T, 2] and visibility [n, T] of up to `most` tracks spread over the sample's list (none
+    for a recording, which has no tracks)."""
+    count = h5[TRACK_POINTS.key].shape[0] if TRACK_POINTS.key in h5 else 0
+    chosen = np.unique(np.linspace(0, count - 1, min(most, count)).astype(int)) if count and most else []
+    if not len(chosen):
+        return np.zeros((0, num_frames, 2), np.float32), np.zeros((0, num_frames), bool)
+    return h5[TRACK_POINTS.key][:][chosen], h5[TRACK_VISIBLE.key][:][chosen].astype(bool)
 
 
 def draw_tracks(image: np.ndarray, points: np.ndarray, visible: np.ndarray, frame: int, scale: int,
@@ -66,13 +78,9 @@ def draw_tracks(image: np.ndarray, points: np.ndarray, visible: np.ndarray, fram
 def preview_frames(h5: h5py.File, scale: int, tail: int, max_tracks: int,
                    with_rgb: bool) -> Iterator[np.ndarray]:
     height, width = int(h5.attrs[ATTR.height]), int(h5.attrs[ATTR.width])
-    stamps = h5[FRAME_TIMESTAMPS.key][:]
-    count = h5[TRACK_POINTS.key].shape[0]
-    chosen = np.linspace(0, count - 1, min(max_tracks, count))
-    chosen = np.unique(chosen.astype(int)) if len(chosen) else np.zeros(0, int)
-    points = h5[TRACK_POINTS.key][:][chosen]
-    visible = h5[TRACK_VISIBLE.key][:][chosen].astype(bool)
-    colours = track_colours(len(chosen))
+    stamps = frame_times(h5)
+    points, visible = some_tracks(h5, max_tracks, len(stamps))
+    colours = track_colours(len(points))
     window = EventWindow(h5)
     for k in range(len(stamps)):
         start = int(stamps[k - 1]) if k else int(stamps[0])
@@ -100,6 +108,8 @@ def write_preview(sample: Path, out: Path, scale: int = 0, tail: int = 5, max_tr
     if suffix not in (".mp4", ".gif"):
         raise InputError(f"preview output '{out}' must end in .mp4 or .gif")
     with open_sample(sample) as h5:
+        if with_rgb and RGB.key not in h5:
+            raise InputError(f"{sample}: has no RGB frames (a real recording holds events only); drop --rgb")
         fps = float(h5.attrs[ATTR.fps])
         scale = scale or max(1, 256 // min(int(h5.attrs[ATTR.height]), int(h5.attrs[ATTR.width])))
         out.parent.mkdir(parents=True, exist_ok=True)

@@ -36,8 +36,8 @@ def sample_stats(path: Path) -> SampleStats:
         ms_to_idx = h5[MS_TO_IDX.key][:].astype(np.int64)
         count = len(EventWindow(h5))
         rate = np.diff(np.append(ms_to_idx, count))
-        visible = h5[TRACK_VISIBLE.key][:]
-        dynamic = h5[OBJECT_IS_DYNAMIC.key][:]
+        visible = h5[TRACK_VISIBLE.key][:] if TRACK_VISIBLE.key in h5 else np.zeros(0, bool)  # none: recordings
+        dynamic = h5[OBJECT_IS_DYNAMIC.key][:] if OBJECT_IS_DYNAMIC.key in h5 else np.zeros(0, bool)
         noise = int(np.count_nonzero(h5[EVENT_NOISE.key][:])) if EVENT_NOISE.key in h5 else None
         return SampleStats(path.stem, count, rate, float(visible.mean()) if visible.size else 0.0,
                            len(dynamic), int(dynamic.sum()), noise)

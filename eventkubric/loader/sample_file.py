@@ -13,11 +13,13 @@ import numpy as np
 
 from eventkubric.contract.conventions import EVENT_DTYPE
 from eventkubric.contract.event_window import EventWindow
+from eventkubric.contract.recording import frame_times, is_recording
 from eventkubric.contract.sample_file import REGENERATE
 from eventkubric.contract.schema import ATTR, FRAME_TIMESTAMPS, MS_TO_IDX, TRACK_POINTS, TRACK_VISIBLE
 from eventkubric.errors import SampleError
 
 REQUIRED = (MS_TO_IDX.key, FRAME_TIMESTAMPS.key, TRACK_POINTS.key, TRACK_VISIBLE.key)  # events: EventWindow
+RECORDING_REQUIRED = (MS_TO_IDX.key,)  # a real recording: no frames or tracks (contract.recording)
 REQUIRED_ATTRS = ("width", "height", "num_frames", "fps")
 
 
@@ -37,19 +39,19 @@ class SampleMeta:
 
 def read_meta(h5: h5py.File, path: Path) -> SampleMeta:
     """Check the contract keys the loader relies on and return the sample's sizes and frame times."""
-    missing = [key for key in REQUIRED if key not in h5] + [f"attr {a}" for a in REQUIRED_ATTRS
+    required = RECORDING_REQUIRED if is_recording(h5) else REQUIRED
+    missing = [key for key in required if key not in h5] + [f"attr {a}" for a in REQUIRED_ATTRS
                                                           if a not in h5.attrs]
     if missing:
         raise SampleError(f"{path}: missing {', '.join(missing)} required by the data contract; {REGENERATE}")
-    timestamps = np.asarray(h5[FRAME_TIMESTAMPS.key][:], dtype=np.int64)
-    points = h5[TRACK_POINTS.key]
+    timestamps = frame_times(h5)
+    shape = h5[TRACK_POINTS.key].shape if TRACK_POINTS.key in h5 else (0, len(timestamps), 2)
     meta = SampleMeta(path=path, height=int(h5.attrs[ATTR.height]), width=int(h5.attrs[ATTR.width]),
                       num_frames=int(h5.attrs[ATTR.num_frames]), fps=float(h5.attrs[ATTR.fps]),
-                      timestamps=timestamps, num_events=len(EventWindow(h5)),
-                      num_tracks=int(points.shape[0]))
-    if len(timestamps) != meta.num_frames or points.shape[1:] != (meta.num_frames, 2):
+                      timestamps=timestamps, num_events=len(EventWindow(h5)), num_tracks=int(shape[0]))
+    if len(timestamps) != meta.num_frames or shape[1:] != (meta.num_frames, 2):
         raise SampleError(f"{path}: {FRAME_TIMESTAMPS.key} {timestamps.shape} or {TRACK_POINTS.key} "
-                          f"{points.shape} disagree with num_frames={meta.num_frames}; {REGENERATE}")
+                          f"{shape} disagree with num_frames={meta.num_frames}; {REGENERATE}")
     return meta
 
 
@@ -86,7 +88,10 @@ class EventSlices:
 
 
 def read_tracks(h5: h5py.File, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Track positions [S, N, 2] float32 and visibility [S, N] bool at the given frame indices."""
+    """Track positions [S, N, 2] float32 and visibility [S, N] bool at the given frame indices (N = 0 for
+    a recording)."""
+    if TRACK_POINTS.key not in h5:
+        return np.zeros((len(frames), 0, 2), np.float32), np.zeros((len(frames), 0), bool)
     points = np.asarray(h5[TRACK_POINTS.key][:], dtype=np.float32)[:, frames]
     visible = np.asarray(h5[TRACK_VISIBLE.key][:], dtype=bool)[:, frames]
     return np.ascontiguousarray(points.transpose(1, 0, 2)), np.ascontiguousarray(visible.T)
