@@ -10,7 +10,8 @@ against `evt3` on real recordings (tests/dataset/test_import.py).
 Words (little-endian u2, type in bits 12..15): 0x0 ADDR_Y (y in bits 0..10), 0x2 ADDR_X (x, polarity in
 bit 11: one event), 0x3 VECT_BASE_X (x, polarity), 0x4 VECT_12 / 0x5 VECT_8 (a mask of 12 / 8 pixels from
 the base, which then moves on by 12 / 8), 0x6 TIME_LOW, 0x8 TIME_HIGH (time bits 0..11 / 12..23); triggers
-(0xA), OTHERS (0xE) and CONTINUED words (0x7, 0xF) carry no CD event and are skipped.
+(0xA), OTHERS (0xE) and CONTINUED words (0x7, 0xF) carry no CD event and are skipped. Events before the
+first TIME_HIGH and TIME_LOW (a stream picked up mid-way) have no time and are dropped, and counted.
 """
 
 from __future__ import annotations
@@ -42,8 +43,9 @@ def time_of_words(kind: np.ndarray, value: np.ndarray) -> np.ndarray:
     return latest(is_high, high) | latest(kind == TIME_LOW, value)
 
 
-def decode_evt3(words: np.ndarray) -> np.ndarray:
-    """CD events (EVENT_DTYPE, times in µs of the sensor clock) of an EVT 3.0 word stream, in stream order."""
+def decode_evt3(words: np.ndarray) -> tuple[np.ndarray, int]:
+    """CD events (EVENT_DTYPE, times in µs of the sensor clock) of an EVT 3.0 word stream, in stream order,
+    and the number dropped for coming before the stream's first full time."""
     words = np.asarray(words, dtype="<u2")
     kind, value = (words >> 12).astype(np.int64), (words & 0xFFF).astype(np.int64)
     time = time_of_words(kind, value)
@@ -64,4 +66,6 @@ def decode_evt3(words: np.ndarray) -> np.ndarray:
     events["y"] = y[word]
     events["t"] = time[word]
     events["p"] = np.where(np.where(single, value[word] >> 11, vector_polarity[word]) & 1, 1, -1)
-    return events
+    clocked = max(int(np.argmax(kind == k)) if (kind == k).any() else len(kind) for k in (TIME_HIGH, TIME_LOW))
+    timed = word > clocked
+    return events[timed], int(np.count_nonzero(~timed))

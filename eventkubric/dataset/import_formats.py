@@ -127,7 +127,8 @@ def read_raw(path: Path) -> Recording:
         if len(body) % 2:
             raise InputError(f"the EVT 3.0 data ends in half a 16-bit word ({len(body)} bytes); the file is "
                              "truncated")
-        events = decode_evt3(np.frombuffer(body, "<u2"))
+        events, unclocked = decode_evt3(np.frombuffer(body, "<u2"))
+        header["events_before_first_time"] = unclocked
         reader = "eventkubric evt3_decode (the EVT 3.0 definition)"
     else:
         if (len(raw) - start) % 4:
@@ -179,6 +180,17 @@ class Cdr:
         return bytes(self.data[self.pos:self.pos + length])
 
 
+def event_packet(data: bytes) -> tuple[tuple[int, int], str, bytes]:
+    """(width, height), encoding and payload of one CDR event_camera_msgs/msg/EventPacket."""
+    message = Cdr(data)
+    message.take("i"), message.take("I"), message.string()  # header: stamp, frame_id
+    height, width = message.take("I"), message.take("I")
+    message.take("Q"), message.take("Q")  # seq, time_base
+    encoding = message.string()
+    message.take("B")  # is_bigendian
+    return (width, height), encoding, message.octets()
+
+
 def read_ros2_db3(path: Path) -> Recording:
     """An event_camera_msgs topic of a ROS 2 sqlite bag: the EVT 3.0 payloads of its packets, in order."""
     try:
@@ -190,22 +202,19 @@ def read_ros2_db3(path: Path) -> Recording:
                               (topics[0][0],)).fetchall()
     except sqlite3.DatabaseError as exc:
         raise InputError(f"not a readable ROS 2 sqlite bag ({exc}); the file is truncated or damaged") from None
-    payloads, sizes, encodings = [], set(), set()
-    for (data,) in rows:
-        message = Cdr(data)
-        message.take("i"), message.take("I"), message.string()  # header: stamp, frame_id
-        sizes.add((message.take("I"), message.take("I")))  # height, width
-        message.take("Q"), message.take("Q")  # seq, time_base
-        encodings.add(message.string())
-        message.take("B")  # is_bigendian
-        payloads.append(message.octets())
-    if encodings - {"evt3"}:
-        raise InputError(f"event packets of encoding {sorted(encodings - {'evt3'})}; only 'evt3' packets are read")
-    body = b"".join(payloads)
-    (height, width), = sizes or {(0, 0)}
-    return Recording(decode_evt3(np.frombuffer(body[:len(body) // 2 * 2], "<u2")), width, height,
-                     "ros2-evt3", "eventkubric evt3_decode over the packets' payloads",
-                     {"topic": topics[0][1], "packets": len(rows)}, "ROS message")
+    packets = [event_packet(data) for (data,) in rows]
+    encodings = {encoding for _, encoding, _ in packets} - {"evt3"}
+    if encodings:
+        raise InputError(f"event packets of encoding {sorted(encodings)}; only 'evt3' packets are read")
+    sizes = {size for size, _, _ in packets}
+    if len(sizes) > 1:
+        raise InputError(f"event packets of several sensor sizes {sorted(sizes)}")
+    body = b"".join(payload for _, _, payload in packets)
+    (width, height), = sizes or {(0, 0)}
+    events, unclocked = decode_evt3(np.frombuffer(body[:len(body) // 2 * 2], "<u2"))
+    return Recording(events, width, height, "ros2-evt3", "eventkubric evt3_decode over the packets' payloads",
+                     {"topic": topics[0][1], "packets": len(rows), "events_before_first_time": unclocked},
+                     "ROS message")
 
 
 def read_dsec(path: Path) -> Recording:
