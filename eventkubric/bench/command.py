@@ -34,6 +34,7 @@ STAGES = {
     "gpu": "eventkubric.bench.gpu.checks",
     "paper": "eventkubric.bench.paper",
     "storage": "eventkubric.bench.storage",
+    "sensor": "eventkubric.bench.sensor",
 }
 GPU_OPTIONS = ("device", "keyframes", "make_keyframes", "only")
 FIDELITY_OPTIONS = ("size", "scenes", "variants")
@@ -54,6 +55,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     fidelity.add_argument("--scenes", nargs="+", choices=[name for name, _, _ in SCENES],
                           help="score only these scenes")
     fidelity.add_argument("--variants", nargs="+", choices=list(VARIANTS), help="score only these variants")
+    parser.add_argument("--real", metavar="FILE", default=None,
+                        help="bench sensor only: the real recording (any format `eventkubric import` reads, or "
+                             "an imported sample) whose statistics the presets are set beside")
     gpu = parser.add_argument_group("bench gpu only (docs/gpu.md)")
     gpu.add_argument("--device", choices=DEVICES, default=None,
                      help="device under test (default auto: every check skipped without a GPU); "
@@ -71,6 +75,8 @@ def _run_stage(module, args: argparse.Namespace) -> tuple[dict, int]:
         raise InputError(f"{', '.join(given)} apply to 'eventkubric bench gpu' only")
     if args.frames is not None and args.stage != "paper":
         raise InputError("--frames applies to 'eventkubric bench paper' only")
+    if (args.real is not None) != (args.stage == "sensor"):
+        raise InputError("'eventkubric bench sensor' needs --real FILE, and --real applies to it only")
     given = [f"--{name}" for name in FIDELITY_OPTIONS if getattr(args, name) is not None]
     if given and args.stage != "fidelity":
         raise InputError(f"{', '.join(given)} apply to 'eventkubric bench fidelity' only")
@@ -81,6 +87,8 @@ def _run_stage(module, args: argparse.Namespace) -> tuple[dict, int]:
                                     variants=args.variants), 0
     if args.stage == "paper":
         return module.run_benchmark(quick=args.quick, frames=args.frames), 0
+    if args.stage == "sensor":
+        return module.run_benchmark(args.real, quick=args.quick), 0
     if args.stage != "gpu":
         return module.run_benchmark(quick=args.quick), 0
     if args.make_keyframes:
