@@ -7,7 +7,10 @@ of the recording do. The window covers the recording's share of signal pixels (a
 and the texture drifts at the speed that makes the ideal sensor's signal rate per signal pixel the
 recording's (calibrated in one ideal run: the rate is proportional to the speed). Every preset then sees
 the same frames. Each statistic is compared with the recording's: rates, intervals and the hot-pixel
-share match within a factor MATCH_FACTOR, polarity shares within MATCH_SHARE.
+share match within a factor MATCH_FACTOR, polarity shares within MATCH_SHARE. The ideal sensor makes
+no noise, so what the method counts as its background (slow signal that no neighbour supports) is the
+method's floor on that scene, reported as `scene.method_floor`: a real background rate near it is not
+measured, only bounded.
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ from eventkubric.seeding import stage_rng
 
 SIZE = (160, 120)
 QUICK_SIZE = (64, 48)
-MAX_SECONDS, QUICK_SECONDS = 0.5, 0.1
+MAX_SECONDS, QUICK_SECONDS = 2.5, 0.1
 MAX_FRAMES = 4000
 MIN_WINDOW_SHARE = 0.02
 CALIBRATION_SPEED = 200.0  # px/s of the ideal run that sets the speed
@@ -117,6 +120,8 @@ def run_benchmark(real: str | Path, quick: bool = False) -> dict[str, Any]:
     for preset in sensor_preset_names():
         stats = sensor_stats(preset_events(preset, scene), *size)
         presets[preset] = {"stats": stats, "vs_real": compare(measured, stats)}
+    floor = presets["ideal"]["stats"]
+    scene["method_floor"] = {key: lookup(floor, key) for key in ("background_rate_hz_per_pixel", "hot_pixel_share")}
     return {"real": {"file": name, **measured}, "scene": scene, "presets": presets,
             "verdict": {p: {"matches": sorted(k for k, v in r["vs_real"].items() if v["match"]),
                             "differs": sorted(k for k, v in r["vs_real"].items() if v["match"] is False)}
