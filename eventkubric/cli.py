@@ -27,6 +27,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "bench": ("eventkubric.bench.command", "stage benchmarks"),
     "train": ("eventkubric.tracker.train_command", "train the ETAP-style tracker"),
     "evaluate": ("eventkubric.tracker.evaluate_command", "evaluate a tracker checkpoint"),
+    "track": ("eventkubric.tracker.track_command", "run a tracker checkpoint on one sample, e.g. a real recording"),
     "prepare-assets": ("eventkubric.scene.warm_cache", "prepare every asset of the configured sources"),
     "install-weights": ("eventkubric.upsample.weights", "fetch and verify the RIFE weights"),
 }

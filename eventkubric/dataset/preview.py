@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Iterator
+from typing import Iterable, Iterator
 
 import cv2
 import h5py
@@ -75,6 +75,15 @@ def draw_tracks(image: np.ndarray, points: np.ndarray, visible: np.ndarray, fram
                        cv2.LINE_AA)
 
 
+def tracked_frame(window: EventWindow, span_us: tuple[int, int], size: tuple[int, int], scale: int,
+                  tracks: tuple[np.ndarray, np.ndarray, int], tail: int, colours: np.ndarray) -> np.ndarray:
+    """The events of [start, stop) upscaled by `scale`, with tracks (points, visible, frame) drawn over."""
+    image = event_image(window, *span_us, *size)
+    image = np.ascontiguousarray(np.repeat(np.repeat(image, scale, 0), scale, 1))
+    draw_tracks(image, *tracks, scale, tail, colours)
+    return image
+
+
 def preview_frames(h5: h5py.File, scale: int, tail: int, max_tracks: int,
                    with_rgb: bool) -> Iterator[np.ndarray]:
     height, width = int(h5.attrs[ATTR.height]), int(h5.attrs[ATTR.width])
@@ -84,9 +93,8 @@ def preview_frames(h5: h5py.File, scale: int, tail: int, max_tracks: int,
     window = EventWindow(h5)
     for k in range(len(stamps)):
         start = int(stamps[k - 1]) if k else int(stamps[0])
-        events = event_image(window, start, int(stamps[k]), height, width)
-        events = np.ascontiguousarray(np.repeat(np.repeat(events, scale, 0), scale, 1))
-        draw_tracks(events, points, visible, k, scale, tail, colours)
+        events = tracked_frame(window, (start, int(stamps[k])), (height, width), scale, (points, visible, k),
+                               tail, colours)
         if with_rgb:
             rgb = np.repeat(np.repeat(h5[RGB.key][k], scale, 0), scale, 1)
             events = np.concatenate([rgb, events], axis=1)
@@ -99,30 +107,39 @@ def even_sized(image: np.ndarray) -> np.ndarray:
     return np.pad(image, ((0, pad_y), (0, pad_x), (0, 0))) if pad_y or pad_x else image
 
 
+def check_video_path(out: Path) -> None:
+    if out.suffix.lower() not in (".mp4", ".gif"):
+        raise InputError(f"video output '{out}' must end in .mp4 or .gif")
+
+
+def write_video(frames: Iterable[np.ndarray], out: Path, fps: float) -> int:
+    """Write RGB frames as an MP4 or GIF under a temporary name, renamed when complete; returns the count."""
+    import imageio.v2 as imageio
+
+    check_video_path(out)
+    suffix = out.suffix.lower()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.stem}.tmp{suffix}")
+    options = {"fps": fps, "macro_block_size": 1, "quality": 8} if suffix == ".mp4" else \
+        {"duration": 1.0 / fps, "loop": 0}
+    count = 0
+    with imageio.get_writer(tmp, **options) as writer:
+        for frame in frames:
+            writer.append_data(frame)
+            count += 1
+    tmp.replace(out)
+    return count
+
+
 def write_preview(sample: Path, out: Path, scale: int = 0, tail: int = 5, max_tracks: int = 256,
                   with_rgb: bool = False) -> int:
     """Write the video; returns the number of frames written."""
-    import imageio.v2 as imageio
-
-    suffix = out.suffix.lower()
-    if suffix not in (".mp4", ".gif"):
-        raise InputError(f"preview output '{out}' must end in .mp4 or .gif")
+    check_video_path(out)
     with open_sample(sample) as h5:
         if with_rgb and RGB.key not in h5:
             raise InputError(f"{sample}: has no RGB frames (a real recording holds events only); drop --rgb")
-        fps = float(h5.attrs[ATTR.fps])
         scale = scale or max(1, 256 // min(int(h5.attrs[ATTR.height]), int(h5.attrs[ATTR.width])))
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = out.with_name(f".{out.stem}.tmp{suffix}")
-        options = {"fps": fps, "macro_block_size": 1, "quality": 8} if suffix == ".mp4" else \
-            {"duration": 1.0 / fps, "loop": 0}
-        count = 0
-        with imageio.get_writer(tmp, **options) as writer:
-            for frame in preview_frames(h5, scale, tail, max_tracks, with_rgb):
-                writer.append_data(frame)
-                count += 1
-    tmp.replace(out)
-    return count
+        return write_video(preview_frames(h5, scale, tail, max_tracks, with_rgb), out, float(h5.attrs[ATTR.fps]))
 
 
 def configure(parser: argparse.ArgumentParser) -> None:

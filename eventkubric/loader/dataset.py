@@ -67,6 +67,8 @@ class EventKubricDataset(torch.utils.data.Dataset):
 
     `protocol` is "eventkubric" (default) or "etap" (ETAP's evaluation loader, see protocols.py);
     `start_frame` / `frame_stride` override its tracking frames, `normalize=None` takes its default.
+    `files` lists sample files to read instead of the split (`root` and `split` then unused), e.g. one
+    imported recording.
     """
 
     def __init__(self, root: str | Path, split: str = "train", *, num_steps: int = 24,
@@ -74,7 +76,8 @@ class EventKubricDataset(torch.utils.data.Dataset):
                  normalize: str | None = None, traj_per_sample: int = 256, with_twin: bool = False,
                  crop_size: tuple[int, int] | None = None, flip_prob: float = 0.0, noise_std: float = 0.0,
                  seed: int = 0, compact: bool = False, protocol: str = "eventkubric",
-                 start_frame: int | None = None, frame_stride: int | None = None):
+                 start_frame: int | None = None, frame_stride: int | None = None,
+                 files: list[str | Path] | None = None):
         self.protocol = get_protocol(protocol)
         normalize = self.protocol.normalize if normalize is None else normalize
         if representation not in REPRESENTATIONS:
@@ -103,7 +106,7 @@ class EventKubricDataset(torch.utils.data.Dataset):
         self._fits_int16: set[Path] = set()
         self.epoch = 0
         self._pool: BufferPool | None = None
-        self.entries = read_split(self.root, split)
+        self.entries = read_split(self.root, split) if files is None else [(i, Path(f)) for i, f in enumerate(files)]
         missing = [path for _, path in self.entries if not path.is_file()]
         if missing:
             raise SampleError(f"{missing[0]}: sample file is missing ({len(missing)} of {len(self.entries)} "
