@@ -26,7 +26,6 @@ from eventkubric.contract.etap_time import RASTER_OFFSET
 from eventkubric.contract.event_window import EventWindow
 from eventkubric.contract.sample_file import open_sample
 from eventkubric.contract.schema import ATTR
-from eventkubric.dataset.preview import even_sized, track_colours, tracked_frame, write_video
 from eventkubric.errors import InputError
 from eventkubric.tracker.checkpoint import checked_checkpoint, load_weights_only
 from eventkubric.tracker.config import tracker_config_from_dict
@@ -120,6 +119,8 @@ def predict_tracks(loaded: LoadedTracker, item: dict, queries: np.ndarray, devic
 
 def video_frames(sample: Path, times_us: np.ndarray, points: np.ndarray, visible: np.ndarray, scale: int):
     """Per step, the events since the previous step (one step's span before the first), tracks over them."""
+    from eventkubric.dataset.preview import even_sized, track_colours, tracked_frame  # OpenCV: the [gen] extra
+
     with open_sample(sample) as h5:
         window = EventWindow(h5)
         size = int(h5.attrs[ATTR.height]), int(h5.attrs[ATTR.width])
@@ -147,6 +148,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from eventkubric.dataset.preview import write_video  # first: without OpenCV nothing is computed or written
+
     sample, out = Path(args.sample), Path(args.out)
     if min(args.num_steps, args.frame_stride, args.num_events, args.grid) < 1 or args.start_frame < 1:
         raise InputError("--num-steps, --frame-stride, --num-events, --grid and --start-frame must be >= 1")
