@@ -79,6 +79,10 @@ def write_recording(recording: Recording, source: Path, target: Path, index: int
 
 def add_to_dataset(root: Path, recording: Recording, source: Path) -> tuple[Path, dict[str, Any]]:
     """The recording as the next sample of dataset folder `root`, every recording listed in split test."""
+    manifest = root / MANIFEST
+    previous = json.loads(manifest.read_text()) if manifest.is_file() else {"recordings": {}}
+    if "recordings" not in previous:
+        raise InputError(f"'{root}' holds a generated dataset; import recordings into a folder of their own")
     present = list_samples(root)
     index = max(present, default=-1) + 1
     target = sample_path(root, index)
@@ -87,11 +91,9 @@ def add_to_dataset(root: Path, recording: Recording, source: Path) -> tuple[Path
     for split in SPLITS:
         split_path(root, split).parent.mkdir(exist_ok=True)
         write_text_atomic(split_path(root, split), split_text(indices if split == "test" else []))
-    manifest = root / MANIFEST
-    previous = json.loads(manifest.read_text()).get("recordings", {}) if manifest.is_file() else {}
     write_json_atomic(manifest, {"kind": "recordings", "format_version": FORMAT_VERSION,
                                  "eventkubric_version": __version__, "num_samples": len(indices),
-                                 "recordings": {**previous, target.stem: info}})
+                                 "recordings": {**previous["recordings"], target.stem: info}})
     return target, info
 
 

@@ -81,10 +81,15 @@ def test_import_round_trips_every_event_of_a_real_recording(tmp_path, fixture, c
     assert main(["validate", str(out)]) == 0
 
 
-def test_the_evt3_decoder_matches_the_evt3_package_in_stream_order():
+def test_the_evt3_decoder_matches_the_evt3_package_in_stream_order_whatever_its_chunks():
     raw = EVT3_RAW.read_bytes()
-    events, unclocked = decode_evt3(np.frombuffer(raw[read_header(raw)[1]:], "<u2"))
+    words = np.frombuffer(raw[read_header(raw)[1]:], "<u2")
+    events, unclocked = decode_evt3(words)
     assert np.array_equal(events, evt3_reader(EVT3_RAW)[0]) and unclocked == 0
+    assert np.array_equal(decode_evt3(words, chunk=4096)[0], events)  # state carried from chunk to chunk
+    head = decode_evt3(words[:3000])[0]
+    for chunk in (1, 7):  # ... across every kind of word
+        assert np.array_equal(decode_evt3(words[:3000], chunk)[0], head)
 
 
 def words(*pairs: tuple[int, int]) -> np.ndarray:
@@ -99,6 +104,7 @@ def test_evt3_times_follow_the_definition_through_repeats_back_steps_and_the_24_
                    (high, 0x000), (low, 0x003), (x, 4))  # the 24-bit time wraps
     events, unclocked = decode_evt3(stream)
     assert unclocked == 1  # the ADDR_X before any time
+    assert np.array_equal(decode_evt3(stream, chunk=2)[0], events)
     loop = 1 << 24
     assert events["t"].tolist() == [loop - 16, loop - 11, loop - 11, loop - 11, loop - 11, loop + 3]
     assert events["x"].tolist() == [1, 2, 100, 102, 112, 4] and set(events["y"]) == {3}
@@ -183,6 +189,13 @@ def test_bad_or_truncated_recordings_are_refused_with_one_line_and_nothing_writt
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and message in err, err
     assert list(tmp_path.iterdir()) == ([source] if source.exists() else [])
+
+
+def test_a_generated_dataset_is_never_written_into(synthetic_dataset, capsys):
+    before = {p: p.read_bytes() for p in synthetic_dataset.rglob("*") if p.is_file()}
+    assert import_cli(AEDAT4, synthetic_dataset) == 2
+    assert "holds a generated dataset" in capsys.readouterr().err
+    assert {p: p.read_bytes() for p in synthetic_dataset.rglob("*") if p.is_file()} == before
 
 
 def test_events_outside_the_stated_size_are_refused(tmp_path, capsys):
