@@ -144,6 +144,16 @@ def _check_events(h5: h5py.File, sizes: dict[str, int], report: SampleReport) ->
                                f"t >= {bad[0] * 1000} us is {expected[bad[0]]}")
 
 
+def _check_source(h5: h5py.File, report: SampleReport) -> None:
+    """A recording's `source` attr: the JSON object that says which file and reader it came from."""
+    try:
+        source = json.loads(h5.attrs[ATTR.source])
+    except (TypeError, ValueError):
+        source = None
+    if not isinstance(source, dict) or not {"file", "sha256", "format", "reader"} <= set(source):
+        report.problems.append("attr 'source' is not the JSON object of file, sha256, format and reader")
+
+
 def _check_frames(h5: h5py.File, sizes: dict[str, int], num_objects: int, report: SampleReport) -> None:
     fps = float(h5.attrs.get(ATTR.fps, 0) or 0)
     stamps = h5[FRAME_TIMESTAMPS.key][:]
@@ -223,6 +233,7 @@ def check_sample(path: str | Path) -> SampleReport:
             if report.problems:
                 return report
             if is_recording(h5):
+                _check_source(h5, report)
                 _check_events(h5, sizes, report)
                 return report
             num_objects = h5[OBJECT_IS_DYNAMIC.key].shape[0]

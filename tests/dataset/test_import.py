@@ -191,6 +191,23 @@ def test_bad_or_truncated_recordings_are_refused_with_one_line_and_nothing_writt
     assert list(tmp_path.iterdir()) == ([source] if source.exists() else [])
 
 
+def test_validate_fails_a_recording_that_lost_its_source_or_gained_frames(tmp_path, capsys):
+    import h5py
+
+    for damage, message in (("source", "attr 'source' is not the JSON object"),
+                            ("frames", "datasets ['frames/rgb'] are not in the contract")):
+        path = tmp_path / f"{damage}.h5"
+        assert import_cli(AEDAT4, path) == 0
+        with h5py.File(path, "a") as h5:
+            if damage == "source":
+                h5.attrs["source"] = "{}"
+            else:
+                h5.create_dataset("frames/rgb", data=np.zeros((1, 260, 346, 3), np.uint8))
+        capsys.readouterr()
+        assert main(["validate", str(path)]) == 1
+        assert message in capsys.readouterr().out
+
+
 def test_a_generated_dataset_is_never_written_into(synthetic_dataset, capsys):
     before = {p: p.read_bytes() for p in synthetic_dataset.rglob("*") if p.is_file()}
     assert import_cli(AEDAT4, synthetic_dataset) == 2
