@@ -7,8 +7,8 @@ Which reader reads what, and why:
   Gen3 file. The version comes from the header ("% evt 3.0", "% format EVT3;..."), never guessed: a raw
   file without one is refused (faery would decode noise as events).
 - `.aedat4` (iniVation DV), `.dat` (Prophesee DAT), `.es` (Event Stream): `faery`.
-- `.db3` (ROS 2 bag, sqlite): `event_camera_msgs/msg/EventPacket` messages in CDR whose payloads, in
-  order, make one EVT 3.0 stream (the `evt3` encoding of the ros-event-camera drivers).
+- `.db3` / `.mcap` (ROS 2 bags): `event_camera_msgs/msg/EventPacket` messages of the ros-event-camera
+  drivers, `evt3` (Prophesee) or `libcaer` (DAVIS) encoded (`ros_bags`).
 - `.h5` / `.hdf5` DSEC: `events/{x, y, t, p}` (t in µs after the root's `t_offset`).
 - `.txt` / `.csv`: one event a line "t x y p" (the RPG / ECD / EDS text layout; t in seconds when it has
   a decimal point, else µs; p 0/1 or -1/1).
@@ -19,8 +19,6 @@ generation the header names, else `--size`; a file whose events fall outside tha
 from __future__ import annotations
 
 import re
-import sqlite3
-import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -30,12 +28,12 @@ import numpy as np
 
 from eventkubric.contract.conventions import EVENT_DTYPE
 from eventkubric.dataset.evt3_decode import decode_evt3
+from eventkubric.dataset.ros_bags import read_ros2_bag
 from eventkubric.errors import InputError
 
 # Prophesee sensor generations named by EVT headers (plugin_name, sensor_generation) -> (width, height)
 SENSOR_SIZES = {"gen3": (640, 480), "gen31": (640, 480), "gen4": (1280, 720), "gen41": (1280, 720),
                 "imx636": (1280, 720), "imx646": (1280, 720), "imx637": (640, 512), "imx8": (320, 320)}
-ROS_EVENT_PACKET = "event_camera_msgs/msg/EventPacket"
 
 
 @dataclass
@@ -152,69 +150,9 @@ def read_faery(kind: str) -> Callable[[Path], Recording]:
     return read
 
 
-class Cdr:
-    """Little-endian CDR (ROS 2 serialisation): reads fields in order, aligned to their own size."""
-
-    def __init__(self, data: bytes):
-        if data[:2] != b"\x00\x01":
-            raise InputError("a ROS message is not little-endian CDR (encapsulation 0x0001)")
-        self.data, self.pos = memoryview(data)[4:], 0
-
-    def take(self, fmt: str) -> Any:
-        size = struct.calcsize(fmt)
-        self.pos += -self.pos % size
-        value = struct.unpack_from("<" + fmt, self.data, self.pos)[0]
-        self.pos += size
-        return value
-
-    def string(self) -> str:
-        length = self.take("I")
-        text = bytes(self.data[self.pos:self.pos + length]).rstrip(b"\x00").decode("utf-8", "replace")
-        self.pos += length
-        return text
-
-    def octets(self) -> bytes:
-        length = self.take("I")
-        if self.pos + length > len(self.data):
-            raise InputError("a ROS event packet is shorter than its stated length; the bag is truncated")
-        return bytes(self.data[self.pos:self.pos + length])
-
-
-def event_packet(data: bytes) -> tuple[tuple[int, int], str, bytes]:
-    """(width, height), encoding and payload of one CDR event_camera_msgs/msg/EventPacket."""
-    message = Cdr(data)
-    message.take("i"), message.take("I"), message.string()  # header: stamp, frame_id
-    height, width = message.take("I"), message.take("I")
-    message.take("Q"), message.take("Q")  # seq, time_base
-    encoding = message.string()
-    message.take("B")  # is_bigendian
-    return (width, height), encoding, message.octets()
-
-
-def read_ros2_db3(path: Path) -> Recording:
-    """An event_camera_msgs topic of a ROS 2 sqlite bag: the EVT 3.0 payloads of its packets, in order."""
-    try:
-        with sqlite3.connect(f"file:{path}?mode=ro", uri=True) as db:
-            topics = db.execute("SELECT id, name FROM topics WHERE type = ?", (ROS_EVENT_PACKET,)).fetchall()
-            if not topics:
-                raise InputError(f"the bag has no {ROS_EVENT_PACKET} topic")
-            rows = db.execute("SELECT data FROM messages WHERE topic_id = ? ORDER BY timestamp, id",
-                              (topics[0][0],)).fetchall()
-    except sqlite3.DatabaseError as exc:
-        raise InputError(f"not a readable ROS 2 sqlite bag ({exc}); the file is truncated or damaged") from None
-    packets = [event_packet(data) for (data,) in rows]
-    encodings = {encoding for _, encoding, _ in packets} - {"evt3"}
-    if encodings:
-        raise InputError(f"event packets of encoding {sorted(encodings)}; only 'evt3' packets are read")
-    sizes = {size for size, _, _ in packets}
-    if len(sizes) > 1:
-        raise InputError(f"event packets of several sensor sizes {sorted(sizes)}")
-    body = b"".join(payload for _, _, payload in packets)
-    (width, height), = sizes or {(0, 0)}
-    events, unclocked = decode_evt3(np.frombuffer(body[:len(body) // 2 * 2], "<u2"))
-    return Recording(events, width, height, "ros2-evt3", "eventkubric evt3_decode over the packets' payloads",
-                     {"topic": topics[0][1], "packets": len(rows), "events_before_first_time": unclocked},
-                     "ROS message")
+def read_ros2(path: Path) -> Recording:
+    events, (width, height), header, reader = read_ros2_bag(path)
+    return Recording(events, width, height, f"ros2-{header['encoding']}", reader, header, "ROS message")
 
 
 def read_dsec(path: Path) -> Recording:
@@ -258,7 +196,7 @@ def read_text(path: Path) -> Recording:
 
 READERS: dict[str, Callable[[Path], Recording]] = {
     ".raw": read_raw, ".aedat4": read_faery("aedat4"), ".dat": read_faery("dat"), ".es": read_faery("es"),
-    ".db3": read_ros2_db3, ".h5": read_dsec, ".hdf5": read_dsec, ".txt": read_text, ".csv": read_text,
+    ".db3": read_ros2, ".mcap": read_ros2, ".h5": read_dsec, ".hdf5": read_dsec, ".txt": read_text, ".csv": read_text,
 }
 
 

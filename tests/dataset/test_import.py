@@ -16,7 +16,8 @@ from eventkubric.contract.conventions import EVENT_DTYPE
 from eventkubric.contract.event_window import read_events
 from eventkubric.contract.sample_file import open_sample
 from eventkubric.dataset.evt3_decode import TIME_HIGH, TIME_LOW, decode_evt3
-from eventkubric.dataset.import_formats import event_packet, read_header
+from eventkubric.dataset.import_formats import read_header
+from eventkubric.dataset.ros_bags import event_packet
 from eventkubric.dataset.import_recording import contract_order
 
 REAL = Path(__file__).parent / "data" / "real"
@@ -44,8 +45,8 @@ def db3_via_evt3(path: Path, tmp_path: Path) -> tuple[np.ndarray, tuple[int, int
     with sqlite3.connect(path) as db:
         packets = [event_packet(data) for (data,) in db.execute("SELECT data FROM messages ORDER BY timestamp")]
     raw = tmp_path / "payloads.raw"
-    raw.write_bytes(b"% evt 3.0\n% geometry 640x480\n% end\n" + b"".join(p for _, _, p in packets))
-    return evt3_reader(raw)[0], packets[0][0]
+    raw.write_bytes(b"% evt 3.0\n% geometry 640x480\n% end\n" + b"".join(p.payload for p in packets))
+    return evt3_reader(raw)[0], packets[0].size
 
 
 def as_events(t, x, y, p) -> np.ndarray:

@@ -10,7 +10,7 @@ import sqlite3
 import sys
 from pathlib import Path
 
-from eventkubric.dataset.import_formats import event_packet
+from eventkubric.dataset.ros_bags import event_packet
 
 HERE = Path(__file__).parent
 DB3_MESSAGES = 60  # of test_events_1.db3 (Prophesee VGA, 640x480, 517 messages)
@@ -38,7 +38,7 @@ def evt3_payloads(source: Path, target: Path, count: int) -> None:
     """The EVT 3.0 payloads of the first `count` packets as one raw file with a minimal header."""
     with sqlite3.connect(source) as db:
         rows = db.execute("SELECT data FROM messages ORDER BY timestamp, id LIMIT ?", (count,)).fetchall()
-    payloads = [event_packet(data)[2] for (data,) in rows]
+    payloads = [event_packet(data).payload for (data,) in rows]
     header = b"% evt 3.0\n% format EVT3;height=720;width=1280\n% geometry 1280x720\n% end\n"
     target.write_bytes(header + b"".join(payloads))
 
