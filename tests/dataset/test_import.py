@@ -175,6 +175,7 @@ def test_an_imported_folder_is_read_like_a_generated_dataset(tmp_path, capsys):
 def truncated(tmp_path: Path, name: str) -> Path:
     damaged = {"half.aedat4": AEDAT4.read_bytes()[:200_000], "odd.raw": EVT3_RAW.read_bytes()[:100_001],
                "noheader.raw": EVT3_RAW.read_bytes()[200:100_200], "cut.db3": ROS2_DB3.read_bytes()[:60_000],
+               "cut.mcap": (REAL / "davis346_libcaer_cmp.mcap").read_bytes()[:100_000],
                "bad.txt": b"0.1 3 4 1\n0.2 5\n", "unknown.xyz": b"1"}
     (tmp_path / name).write_bytes(damaged[name])
     return tmp_path / name
@@ -182,7 +183,7 @@ def truncated(tmp_path: Path, name: str) -> Path:
 
 @pytest.mark.parametrize("name, message", [
     ("half.aedat4", "truncated or damaged"), ("odd.raw", "half a 16-bit word"),
-    ("noheader.raw", "names no EVT version"), ("cut.db3", "truncated or damaged"),
+    ("noheader.raw", "names no EVT version"), ("cut.db3", "truncated or damaged"), ("cut.mcap", "truncated"),
     ("bad.txt", "line 2"), ("unknown.xyz", "unknown recording format"), ("missing.aedat4", "no such file")])
 def test_bad_or_truncated_recordings_are_refused_with_one_line_and_nothing_written(tmp_path, capsys, name, message):
     source = tmp_path / name if name.startswith("missing") else truncated(tmp_path, name)
