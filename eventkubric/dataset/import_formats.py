@@ -27,6 +27,7 @@ import h5py
 import numpy as np
 
 from eventkubric.contract.conventions import EVENT_DTYPE
+from eventkubric.contract.sample_file import one_line
 from eventkubric.dataset.evt3_decode import decode_evt3
 from eventkubric.dataset.ros_bags import read_ros2_bag
 from eventkubric.errors import InputError
@@ -100,8 +101,8 @@ def _faery_events(path: Path, **options: Any) -> tuple[np.ndarray, tuple[int, in
         chunks = list(stream)
         dimensions = tuple(stream.dimensions())
     except Exception as exc:  # faery raises RuntimeError and others on damaged files
-        raise InputError(f"faery {faery.__version__} cannot read it ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__}); "
-                         "the file is truncated or damaged") from None
+        raise InputError(f"faery {faery.__version__} cannot read it ({one_line(exc)}); the file is truncated "
+                         "or damaged") from None
     theirs = np.concatenate(chunks) if chunks else np.zeros(0, faery.EVENTS_DTYPE)
     events = np.empty(len(theirs), EVENT_DTYPE)
     events["x"], events["y"], events["t"] = theirs["x"], theirs["y"], theirs["t"]
@@ -165,7 +166,7 @@ def read_dsec(path: Path) -> Recording:
             events["p"] = np.where(group["p"][()] > 0, 1, -1)
             offset = int(h5["t_offset"][()]) if "t_offset" in h5 else 0
     except (OSError, KeyError, ValueError) as exc:
-        raise InputError(f"not a DSEC events file with events/{{x,y,t,p}} ({str(exc).splitlines()[0]})") from None
+        raise InputError(f"not a DSEC events file with events/{{x,y,t,p}} ({one_line(exc)})") from None
     events["t"] += offset
     return Recording(events, 0, 0, "dsec", "h5py", {"t_offset": offset}, "events")
 

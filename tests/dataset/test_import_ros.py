@@ -12,7 +12,8 @@ from eventkubric.cli import main
 from eventkubric.contract.conventions import EVENT_DTYPE
 from eventkubric.contract.event_window import read_events
 from eventkubric.dataset.import_recording import contract_order
-from eventkubric.dataset.ros_bags import CmpState, Packet, event_packet, libcaer_cmp_events, libcaer_events, mcap_messages
+from eventkubric.dataset.ros_bags import (CmpState, Packet, event_packet, libcaer_cmp_events, libcaer_events,
+                                          mcap_messages)
 
 MCAP = Path(__file__).parent / "data" / "real" / "davis346_libcaer_cmp.mcap"
 
