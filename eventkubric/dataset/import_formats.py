@@ -8,7 +8,7 @@ Which reader reads what, and why:
   file without one is refused (faery would decode noise as events).
 - `.aedat4` (iniVation DV), `.dat` (Prophesee DAT), `.es` (Event Stream): `faery`.
 - `.db3` / `.mcap` (ROS 2 bags): `event_camera_msgs/msg/EventPacket` messages of the ros-event-camera
-  drivers, `evt3` (Prophesee) or `libcaer` (DAVIS) encoded (`ros_bags`).
+  drivers, `evt3` (Prophesee), `libcaer` or `libcaer_cmp` (iniVation) encoded (`ros_bags`).
 - `.h5` / `.hdf5` DSEC: `events/{x, y, t, p}` (t in µs after the root's `t_offset`).
 - `.txt` / `.csv`: one event a line "t x y p" (the RPG / ECD / EDS text layout; t in seconds when it has
   a decimal point, else µs; p 0/1 or -1/1).
@@ -34,7 +34,7 @@ from eventkubric.errors import InputError
 
 # Prophesee sensor generations named by EVT headers (plugin_name, sensor_generation) -> (width, height)
 SENSOR_SIZES = {"gen3": (640, 480), "gen31": (640, 480), "gen4": (1280, 720), "gen41": (1280, 720),
-                "imx636": (1280, 720), "imx646": (1280, 720), "imx637": (640, 512), "imx8": (320, 320)}
+                "imx636": (1280, 720), "genx320": (320, 320)}
 
 
 @dataclass
@@ -83,7 +83,8 @@ def header_size(header: dict[str, str]) -> tuple[tuple[int, int] | None, str]:
     fmt = dict(re.findall(r"(width|height)=(\d+)", header.get("format", "")))
     if len(fmt) == 2:
         return (int(fmt["width"]), int(fmt["height"])), "header format"
-    names = (header.get("sensor_generation", "").replace(".", ""), header.get("plugin_name", ""))
+    generation = header.get("sensor_generation", "").replace(".", "")
+    names = (f"gen{generation}" if generation else "", header.get("plugin_name", ""))
     for name, size in sorted(SENSOR_SIZES.items(), key=lambda item: -len(item[0])):
         if any(re.search(rf"(^|[^a-z0-9]){name}([^0-9]|$)", text.lower()) for text in names if text):
             return size, f"sensor generation {name} named by the header"
@@ -133,7 +134,7 @@ def read_raw(path: Path) -> Recording:
         if (len(raw) - start) % 4:
             raise InputError(f"the EVT 2 data ends in part of a 32-bit word ({len(raw) - start} bytes); the "
                              "file is truncated")
-        events, _ = _faery_events(path, version_fallback=version)  # faery's own size default is not used
+XX
         reader = faery_version()
     return Recording(events, *(size or (0, 0)), version, reader, header, size_from or "events")
 
