@@ -134,7 +134,7 @@ def read_raw(path: Path) -> Recording:
         if (len(raw) - start) % 4:
             raise InputError(f"the EVT 2 data ends in part of a 32-bit word ({len(raw) - start} bytes); the "
                              "file is truncated")
-XX
+        events, _ = _faery_events(path, version_fallback={"evt2": "evt2", "evt21": "evt2.1"}[version])
         reader = faery_version()
     return Recording(events, *(size or (0, 0)), version, reader, header, size_from or "events")
 
