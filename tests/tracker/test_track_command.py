@@ -62,3 +62,19 @@ def test_a_grid_by_default_and_bad_queries_or_checkpoints_are_one_line(tmp_path,
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and message in err, err
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.slow
+def test_a_published_etap_state_dict_tracks_a_recording(tmp_path, recording, capsys):
+    """ETAP's checkpoint layout (a plain state dict, here of fresh weights; ~30 s: the model runs at its
+    own resolution)."""
+    import torch
+
+    from eventkubric.tracker.etap_model import EtapModel
+
+    torch.save(EtapModel().state_dict(), tmp_path / "etap.pth")
+    assert main(["track", str(recording), "--checkpoint", str(tmp_path / "etap.pth"), "--out", str(tmp_path / "t"),
+                 "--grid", "2", "--num-steps", "8", "--start-frame", "1", "--frame-stride", "1"]) == 0
+    assert "(etap model)" in capsys.readouterr().out
+    with np.load(tmp_path / "t" / "tracks.npz", allow_pickle=False) as saved:
+        assert saved["tracks"].shape == (4, 8, 2) and np.isfinite(saved["tracks"]).all()
