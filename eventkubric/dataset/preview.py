@@ -9,16 +9,16 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Iterator
+from typing import Iterable, Iterator
 
 import cv2
 import h5py
 import numpy as np
 
 from eventkubric.contract.event_window import EventWindow
+from eventkubric.contract.recording import frame_times
 from eventkubric.contract.sample_file import open_sample
-from eventkubric.contract.schema import (ATTR, EVENT_NOISE, EVENT_P, EVENT_X, EVENT_Y, FRAME_TIMESTAMPS, RGB,
-                                         TRACK_POINTS, TRACK_VISIBLE)
+from eventkubric.contract.schema import ATTR, EVENT_NOISE, EVENT_P, EVENT_X, EVENT_Y, RGB, TRACK_POINTS, TRACK_VISIBLE
 from eventkubric.errors import InputError
 
 POSITIVE = (255, 40, 40)
@@ -43,9 +43,21 @@ def event_image(events: EventWindow, start_us: int, stop_us: int, height: int, w
 
 
 def track_colours(count: int) -> np.ndarray:
+    if not count:
+        return np.zeros((0, 3), int)
     hues = (np.arange(count) * 179 // max(count, 1)).astype(np.uint8)
     hsv = np.stack([hues, np.full(count, 220, np.uint8), np.full(count, 255, np.uint8)], axis=-1)
     return cv2.cvtColor(hsv[None], cv2.COLOR_HSV2RGB)[0].astype(int)
+
+
+def some_tracks(h5: h5py.File, most: int, num_frames: int) -> tuple[np.ndarray, np.ndarray]:
+    """Points [n, T, 2] and visibility [n, T] of up to `most` tracks spread over the sample's list (none
+    for a recording, which has no tracks)."""
+    count = h5[TRACK_POINTS.key].shape[0] if TRACK_POINTS.key in h5 else 0
+    chosen = np.unique(np.linspace(0, count - 1, min(most, count)).astype(int)) if count and most else []
+    if not len(chosen):
+        return np.zeros((0, num_frames, 2), np.float32), np.zeros((0, num_frames), bool)
+    return h5[TRACK_POINTS.key][:][chosen], h5[TRACK_VISIBLE.key][:][chosen].astype(bool)
 
 
 def draw_tracks(image: np.ndarray, points: np.ndarray, visible: np.ndarray, frame: int, scale: int,
@@ -63,22 +75,26 @@ def draw_tracks(image: np.ndarray, points: np.ndarray, visible: np.ndarray, fram
                        cv2.LINE_AA)
 
 
+def tracked_frame(window: EventWindow, span_us: tuple[int, int], size: tuple[int, int], scale: int,
+                  tracks: tuple[np.ndarray, np.ndarray, int], tail: int, colours: np.ndarray) -> np.ndarray:
+    """The events of [start, stop) upscaled by `scale`, with tracks (points, visible, frame) drawn over."""
+    image = event_image(window, *span_us, *size)
+    image = np.ascontiguousarray(np.repeat(np.repeat(image, scale, 0), scale, 1))
+    draw_tracks(image, *tracks, scale, tail, colours)
+    return image
+
+
 def preview_frames(h5: h5py.File, scale: int, tail: int, max_tracks: int,
                    with_rgb: bool) -> Iterator[np.ndarray]:
     height, width = int(h5.attrs[ATTR.height]), int(h5.attrs[ATTR.width])
-    stamps = h5[FRAME_TIMESTAMPS.key][:]
-    count = h5[TRACK_POINTS.key].shape[0]
-    chosen = np.linspace(0, count - 1, min(max_tracks, count))
-    chosen = np.unique(chosen.astype(int)) if len(chosen) else np.zeros(0, int)
-    points = h5[TRACK_POINTS.key][:][chosen]
-    visible = h5[TRACK_VISIBLE.key][:][chosen].astype(bool)
-    colours = track_colours(len(chosen))
+    stamps = frame_times(h5)
+    points, visible = some_tracks(h5, max_tracks, len(stamps))
+    colours = track_colours(len(points))
     window = EventWindow(h5)
     for k in range(len(stamps)):
         start = int(stamps[k - 1]) if k else int(stamps[0])
-        events = event_image(window, start, int(stamps[k]), height, width)
-        events = np.ascontiguousarray(np.repeat(np.repeat(events, scale, 0), scale, 1))
-        draw_tracks(events, points, visible, k, scale, tail, colours)
+        events = tracked_frame(window, (start, int(stamps[k])), (height, width), scale, (points, visible, k),
+                               tail, colours)
         if with_rgb:
             rgb = np.repeat(np.repeat(h5[RGB.key][k], scale, 0), scale, 1)
             events = np.concatenate([rgb, events], axis=1)
@@ -91,28 +107,39 @@ def even_sized(image: np.ndarray) -> np.ndarray:
     return np.pad(image, ((0, pad_y), (0, pad_x), (0, 0))) if pad_y or pad_x else image
 
 
+def check_video_path(out: Path) -> None:
+    if out.suffix.lower() not in (".mp4", ".gif"):
+        raise InputError(f"video output '{out}' must end in .mp4 or .gif")
+
+
+def write_video(frames: Iterable[np.ndarray], out: Path, fps: float) -> int:
+    """Write RGB frames as an MP4 or GIF under a temporary name, renamed when complete; returns the count."""
+    import imageio.v2 as imageio
+
+    check_video_path(out)
+    suffix = out.suffix.lower()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.stem}.tmp{suffix}")
+    options = {"fps": fps, "macro_block_size": 1, "quality": 8} if suffix == ".mp4" else \
+        {"duration": 1.0 / fps, "loop": 0}
+    count = 0
+    with imageio.get_writer(tmp, **options) as writer:
+        for frame in frames:
+            writer.append_data(frame)
+            count += 1
+    tmp.replace(out)
+    return count
+
+
 def write_preview(sample: Path, out: Path, scale: int = 0, tail: int = 5, max_tracks: int = 256,
                   with_rgb: bool = False) -> int:
     """Write the video; returns the number of frames written."""
-    import imageio.v2 as imageio
-
-    suffix = out.suffix.lower()
-    if suffix not in (".mp4", ".gif"):
-        raise InputError(f"preview output '{out}' must end in .mp4 or .gif")
+    check_video_path(out)
     with open_sample(sample) as h5:
-        fps = float(h5.attrs[ATTR.fps])
+        if with_rgb and RGB.key not in h5:
+            raise InputError(f"{sample}: has no RGB frames (a real recording holds events only); drop --rgb")
         scale = scale or max(1, 256 // min(int(h5.attrs[ATTR.height]), int(h5.attrs[ATTR.width])))
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = out.with_name(f".{out.stem}.tmp{suffix}")
-        options = {"fps": fps, "macro_block_size": 1, "quality": 8} if suffix == ".mp4" else \
-            {"duration": 1.0 / fps, "loop": 0}
-        count = 0
-        with imageio.get_writer(tmp, **options) as writer:
-            for frame in preview_frames(h5, scale, tail, max_tracks, with_rgb):
-                writer.append_data(frame)
-                count += 1
-    tmp.replace(out)
-    return count
+        return write_video(preview_frames(h5, scale, tail, max_tracks, with_rgb), out, float(h5.attrs[ATTR.fps]))
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
