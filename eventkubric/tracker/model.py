@@ -22,6 +22,9 @@ from eventkubric.tracker.feature_sampling import correlation, expected_offsets, 
 from eventkubric.tracker.transformer import UpdateTransformer
 
 
+CHAIN_PASSES = 3  # re-centrings per step of the chained start (one left 1.1 px on the analytic check, three 0.7)
+
+
 @dataclass
 class WindowOutput:
     """One window's estimates: per-iteration tracks [B, S, N, 2] and final visibility logits [B, S, N]."""
@@ -69,8 +72,6 @@ class EtapStyleTracker(nn.Module):
         self.head = nn.Linear(h, 2 + d)
         nn.init.normal_(self.head.weight, std=0.01)
         nn.init.zeros_(self.head.bias)
-        # how far each level's expected offset moves a point per iteration, learnt; level 0 starts at 1
-        self.peak_gain = nn.Parameter(torch.eye(1, cfg.pyramid_levels)[0])
         self.desc_update = nn.Sequential(nn.LayerNorm(d), nn.Linear(d, d), nn.GELU())
         self.vis_head = nn.Linear(d, 1)
 
@@ -158,18 +159,20 @@ class EtapStyleTracker(nn.Module):
         """Start each window step where the features match, step by step from `first` on.
 
         Step s begins at step s - 1's estimate moved by the finest level's expected offset on step s's
-        features: what a point moves between two steps lies within the correlation's reach even when
-        what it moves over a window does not. Steps at or before a track's query keep their position.
+        features, re-centred CHAIN_PASSES times: what a point moves between two steps lies within the
+        correlation's reach even when what it moves over a window does not. Steps at or before a track's
+        query keep their position.
         """
         cfg = self.cfg
         coords = coords.detach().clone()
         with torch.no_grad():
             for step in range(first, cfg.window):
                 xy = coords[:, step - 1:step]
-                corr = correlation([pyramid[0][:, step:step + 1]], xy, desc[:, step:step + 1], cfg.corr_radius,
-                                   cfg.correlation == "cosine", self.stride)
-                match = match_probabilities(corr, 1, cfg.match_temperature)
-                xy = xy + expected_offsets(match, 1, cfg.corr_radius, self.stride)[..., 0, :]
+                for _ in range(CHAIN_PASSES):
+                    corr = correlation([pyramid[0][:, step:step + 1]], xy, desc[:, step:step + 1], cfg.corr_radius,
+                                       cfg.correlation == "cosine", self.stride)
+                    match = match_probabilities(corr, 1, cfg.match_temperature)
+                    xy = xy + expected_offsets(match, 1, cfg.corr_radius, self.stride)[..., 0, :]
                 after_query = (start + step > q_t)[:, None, :, None]
                 coords[:, step:step + 1] = torch.where(after_query, xy, coords[:, step:step + 1])
         return coords
@@ -199,9 +202,10 @@ class EtapStyleTracker(nn.Module):
             tokens = tokens + sincos_2d(coords, cfg.hidden_dim) + time_code
             out = self.transformer(tokens.transpose(1, 2), active).transpose(1, 2)
             delta = self.head(self.out_norm(out))
-            step = (self.peak_gain[:, None]
-                    * expected_offsets(match, cfg.pyramid_levels, cfg.corr_radius, self.stride)).sum(-2)
-            coords = coords + step + delta[..., :2]
+            # each iteration moves a point to where its descriptor matches at the finest level; the
+            # transformer's delta corrects that (a learnt gain shrank to 0.2-0.4 and lost 0.2-0.3 px)
+            peak = expected_offsets(match, cfg.pyramid_levels, cfg.corr_radius, self.stride)[..., 0, :]
+            coords = coords + peak + delta[..., :2]
             desc = desc + self.desc_update(delta[..., 2:])
             logits = self.vis_head(desc).squeeze(-1)
             vis = torch.sigmoid(logits).detach()
