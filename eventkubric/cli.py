@@ -27,6 +27,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "train": ("eventkubric.tracker.train_command", "train the ETAP-style tracker"),
     "evaluate": ("eventkubric.tracker.evaluate_command", "evaluate a tracker checkpoint"),
     "prepare-assets": ("eventkubric.scene.warm_cache", "prepare every asset of the configured sources"),
+    "check-assets": ("eventkubric.scene.asset_check", "check every bundled mesh; print the catalog's drops"),
     "install-weights": ("eventkubric.upsample.weights", "fetch and verify the RIFE weights"),
 }
 # Commands that render and run torch in one process: run in a child, so a native crash names its stage.
@@ -38,7 +39,7 @@ ISOLATED = {"render", "bench"}
 GEN_EXTRA_MODULES = ("bpy", "pybullet", "trimesh", "scipy", "OpenEXR", "cv2", "PIL", "imageio", "matplotlib")
 GEN_EXTRA_IMPORTS = {*GEN_EXTRA_MODULES, "bmesh", "mathutils", "bpy_extras", "pybullet_data", "pybullet_utils",
                      "imageio_ffmpeg"}
-GEN_COMMANDS = {"gen", "render", "preview", "stats", "prepare-assets"}
+GEN_COMMANDS = {"gen", "render", "preview", "stats", "prepare-assets", "check-assets"}
 
 
 class GenExtraMissing(EventKubricError):

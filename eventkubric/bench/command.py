@@ -18,6 +18,7 @@ from eventkubric.generate import crash
 
 STAGES = {
     "scene": "eventkubric.bench.scene",
+    "draws": "eventkubric.bench.draws",
     "render": "eventkubric.bench.render",
     "upsample": "eventkubric.bench.upsample",
     "fidelity": "eventkubric.bench.fidelity",

@@ -22,6 +22,7 @@ class AssetRef:
     source: str  # "primitives" | "pybullet" | "user"
     path: str | None = None  # mesh file, for file-based sources
     generator: str | None = None  # primitive name, for procedural assets
+    dropped: str | None = None  # why a bundled mesh is never offered (catalog [pybullet.dropped])
 
 
 @functools.lru_cache(maxsize=None)
@@ -43,13 +44,29 @@ def _primitive_refs(catalog: dict) -> tuple[AssetRef, ...]:
     return tuple(AssetRef(f"primitive/{name}", "primitives", generator=name) for name in catalog["primitives"])
 
 
+def dropped_meshes() -> dict[str, str]:
+    """The bundled meshes that cannot be simulated or rendered, {path in pybullet_data: reason}, as
+    `eventkubric check-assets` found them."""
+    return dict(load_catalog()["pybullet"].get("dropped", {}))
+
+
 @functools.lru_cache(maxsize=None)
-def _pybullet_refs(pattern: str, named: tuple[tuple[str, str], ...]) -> tuple[AssetRef, ...]:
+def _pybullet_refs(pattern: str, named: tuple[tuple[str, str], ...],
+                   dropped: tuple[tuple[str, str], ...]) -> tuple[AssetRef, ...]:
     root = pybullet_data_dir()
-    refs = [AssetRef(f"pybullet/{name}", "pybullet", path=str(root / rel)) for name, rel in named]
-    for path in sorted(root.glob(pattern)):
-        refs.append(AssetRef(f"pybullet/random_urdfs/{path.stem}", "pybullet", path=str(path)))
-    return tuple(refs)
+    reasons = dict(dropped)
+    paths = [(f"pybullet/{name}", rel) for name, rel in named]
+    paths += [(f"pybullet/random_urdfs/{path.stem}", path.relative_to(root).as_posix())
+              for path in sorted(root.glob(pattern))]
+    return tuple(AssetRef(asset_id, "pybullet", path=str(root / rel), dropped=reasons.get(rel))
+                 for asset_id, rel in paths)
+
+
+def bundled_refs() -> tuple[AssetRef, ...]:
+    """Every mesh of the pybullet source, the dropped ones included (flagged with their reason)."""
+    section = load_catalog()["pybullet"]
+    return _pybullet_refs(section["random_urdfs"], tuple(section["named"].items()),
+                          tuple(dropped_meshes().items()))
 
 
 @functools.lru_cache(maxsize=None)
@@ -69,15 +86,15 @@ def _user_refs(folders: tuple[str, ...], extensions: tuple[str, ...]) -> tuple[A
 
 
 def asset_pool(sources: list[str], user_dirs: list[str]) -> dict[str, tuple[AssetRef, ...]]:
-    """Assets per enabled source, in a fixed order (so sampling by index is reproducible)."""
+    """Assets per enabled source, in a fixed order (so sampling by index is reproducible). Dropped
+    bundled meshes keep their place, flagged, so that dropping one moves no other asset's index."""
     catalog = load_catalog()
     pool: dict[str, tuple[AssetRef, ...]] = {}
     for source in sources:
         if source == "primitives":
             pool[source] = _primitive_refs(catalog)
         elif source == "pybullet":
-            section = catalog["pybullet"]
-            pool[source] = _pybullet_refs(section["random_urdfs"], tuple(section["named"].items()))
+            pool[source] = bundled_refs()
         elif source == "user":
             pool[source] = _user_refs(tuple(user_dirs), tuple(catalog["user"]["extensions"]))
         else:

@@ -10,7 +10,7 @@ import logging
 import numpy as np
 
 from eventkubric.config.settings import Config, SceneConfig
-from eventkubric.errors import AssetError, UnusableMeshError
+from eventkubric.errors import AssetError
 from eventkubric.scene.camera import clip_duration_s, sample_camera
 from eventkubric.scene.catalog import AssetRef, asset_pool
 from eventkubric.scene.materials import sample_environment, sample_material
@@ -30,22 +30,20 @@ def _pick_asset(rng: np.random.Generator, pool: dict[str, tuple[AssetRef, ...]])
 
 
 def _draw_usable_asset(rng: np.random.Generator, pool: dict[str, tuple[AssetRef, ...]]) -> PreparedAsset:
-    """The prepared asset of one draw; a mesh that ships unusable with pybullet_data is drawn again.
+    """The prepared asset of one draw; a bundled mesh the catalog drops is drawn again.
 
     pybullet_data's random_urdfs/168/168.obj holds only NaN vertices (paper scene index 105 drew it and
-    failed). Drawing again from the same generator keeps every other scene as it was, bit for bit; the
-    user's own meshes still fail with their error, since only the user can fix them.
+    failed): `eventkubric check-assets` lists every such mesh. Drawing again from the same generator keeps
+    every other scene as it was, bit for bit. A user's own mesh is prepared whatever it holds, so a broken
+    one fails with its error, since only the user can fix it.
     """
     for _ in range(MAX_DRAWS):
         ref = _pick_asset(rng, pool)
-        try:
+        if ref.dropped is None:
             return prepare_asset(ref)
-        except UnusableMeshError as exc:
-            if ref.source != "pybullet":
-                raise
-            log.warning("skipping %s, drawing another asset: %s", ref.asset_id, exc)
-    raise AssetError(f"{MAX_DRAWS} draws in a row gave unusable pybullet meshes; reinstall pybullet "
-                     f"(pip install --force-reinstall pybullet)")
+        log.debug("not offering %s: %s", ref.asset_id, ref.dropped)
+    raise AssetError(f"{MAX_DRAWS} draws in a row gave meshes the asset catalog drops; "
+                     "enable another source in scene.asset_sources")
 
 
 def spawn_box(scene: SceneConfig, is_dynamic: bool) -> tuple[tuple, tuple]:
