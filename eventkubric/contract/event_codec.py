@@ -126,7 +126,10 @@ def write_block_events(parent: h5py.Group, events: np.ndarray, ms_to_idx: np.nda
     """Create `parent/events` in format 2 from decoded events; `storage`: h5py dataset options."""
     group = parent.create_group(EVENTS)
     for name, values in encode_events(events, ms_to_idx, width).items():
-        group.create_dataset(name, data=values, chunks=(min(max(len(values), 1), CHUNK_EVENTS),), **storage)
+        # a sample without events (a still scene) has empty streams: HDF5 chunks them only if resizable
+        resizable = {"maxshape": (None,)} if len(values) == 0 else {}
+        group.create_dataset(name, data=values, chunks=(min(max(len(values), 1), CHUNK_EVENTS),),
+                             **resizable, **storage)
     group.create_dataset(MS_TO_IDX.name, data=ms_to_idx.astype(MS_TO_IDX.dtype))
     group.attrs.update({ENCODING_ATTRS[0]: ENCODING, EVENTS_WIDTH_ATTR: width, ATTR.num_events: len(events)})
     return group

@@ -56,6 +56,17 @@ def test_block_events_read_back_bit_identical_by_index_and_time(tmp_path, width,
         assert np.array_equal(new.column("t", int(a), b), events["t"][a:b])
 
 
+def test_no_events_are_written_and_read_back_in_format_2(tmp_path):
+    """A still scene makes no events: its blocks are empty streams, which read back as no events."""
+    ms_to_idx = np.zeros(126, dtype=np.uint64)
+    with h5py.File(tmp_path / "empty.h5", "w") as h5:
+        write_block_events(h5, np.empty(0, EVENT_DTYPE), ms_to_idx, 64, **h5io.compression(5))
+    with h5py.File(tmp_path / "empty.h5") as h5:
+        window = EventWindow(h5)
+        assert len(window) == 0 and window.events(0, 125_000).dtype == EVENT_DTYPE
+        assert len(window.events(0, 125_000)) == 0 and window.index(60_000) == 0
+
+
 def test_events_out_of_time_pixel_order_are_refused():
     events = np.zeros(3, EVENT_DTYPE)
     events["t"], events["x"], events["p"] = [5, 5, 9], [4, 2, 0], 1
