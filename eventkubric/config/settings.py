@@ -17,6 +17,7 @@ from typing import Any
 
 from eventkubric.config.devices import DEVICES
 from eventkubric.config.events import EventsConfig, sensor_layer
+from eventkubric.config.limits import check_limits
 from eventkubric.config.loader import (Sections, add_set_argument, check_choice, check_non_negative, check_positive,
                                        check_range, fail, merge_into, nested_override, read_toml)
 from eventkubric.config.runtime import Runtime, split_runtime
@@ -283,6 +284,10 @@ class Config(Sections):
     tracks: TracksConfig = field(default_factory=TracksConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
     dataset: DatasetConfig = field(default_factory=DatasetConfig)
+
+    def check(self, key: str = "") -> None:
+        super().check(key)
+        check_limits(self)
 
     def to_dict(self) -> dict[str, Any]:
         """Every setting that can change a sample's bytes (runtime settings live in `Runtime`)."""

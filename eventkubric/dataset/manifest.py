@@ -16,7 +16,8 @@ import numpy as np
 from eventkubric import __version__
 from eventkubric.config.settings import Config
 from eventkubric.contract.event_window import EventWindow
-from eventkubric.contract.layout import FAILED_DIR, MANIFEST, SPLITS, list_samples, split_path, split_text
+from eventkubric.contract.layout import (FAILED_DIR, MANIFEST, SPLITS, SUFFIX, list_samples, split_path,
+                                         split_text)
 from eventkubric.contract.sample_file import open_sample
 from eventkubric.contract.schema import ATTR, EVENTS, FORMAT_VERSION, TRACK_POINTS
 from eventkubric.dataset.pack import write_json_atomic, write_text_atomic
@@ -24,32 +25,21 @@ from eventkubric.errors import DatasetError, SampleError
 from eventkubric.seeding import stage_rng
 
 
-def split_counts(num_samples: int, fractions: tuple[float, float, float]) -> dict[str, int]:
-    """Rounded val and test sizes; train takes the rest, so the three always add up to N."""
-    val = int(round(fractions[1] * num_samples))
-    test = int(round(fractions[2] * num_samples))
-    val = min(val, num_samples)
-    test = min(test, num_samples - val)
-    return {"train": num_samples - val - test, "val": val, "test": test}
+def split_of(index: int, seed: int, fractions: tuple[float, float, float]) -> str:
+    """The split of sample `index`, from (seed, index) alone: one uniform draw against the cumulative
+    fractions, so each split holds its fraction in expectation and a sample keeps its split however many
+    samples the dataset has (it can grow; no sample moves between train and test)."""
+    draw = stage_rng(seed, index, "split").random()
+    position = int(np.searchsorted(np.cumsum(fractions), draw, side="right"))
+    return SPLITS[min(position, len(SPLITS) - 1)]
 
 
-def split_of(num_samples: int, seed: int, fractions: tuple[float, float, float]) -> dict[int, str]:
-    """Split of every index 0..N-1 from a seeded shuffle (the same for every shard and every rerun)."""
-    order = stage_rng(seed, 0, "splits").permutation(num_samples)
-    counts = split_counts(num_samples, fractions)
-    bounds = np.cumsum([counts[s] for s in SPLITS])
-    assignment: dict[int, str] = {}
-    for position, index in enumerate(order):
-        assignment[int(index)] = SPLITS[int(np.searchsorted(bounds, position, side="right"))]
-    return assignment
-
-
-def identity(cfg: Config, num_samples: int) -> dict[str, Any]:
-    """What makes two runs the same dataset: the config and N (the config's source name aside: it changes
-    no sample)."""
+def identity(cfg: Config) -> dict[str, Any]:
+    """What makes two runs the same dataset: the config (its source name aside: it changes no sample).
+    The sample count is not part of it: sample i depends on (config, seed, i) alone, so a dataset grows."""
     config = cfg.to_dict()
     config.pop("name", None)
-    return {"config": config, "num_samples": num_samples}
+    return {"config": config}
 
 
 def read_manifest(root: str | Path) -> dict[str, Any] | None:
@@ -93,18 +83,32 @@ def _sample_entry(path: Path, previous: dict[str, Any]) -> dict[str, Any]:
         return {"unreadable": str(exc), **kept}
 
 
+def recorded_split(manifest: dict[str, Any], name: str) -> str | None:
+    """The split file a manifest lists sample `name` (sample_XXXXXX) in, if any."""
+    listed = manifest.get("splits", {})
+    return next((split for split in SPLITS if f"{name}{SUFFIX}" in listed.get(split, [])), None)
+
+
 def write_manifest(root: str | Path, cfg: Config, num_samples: int, status: str = "") -> dict[str, Any]:
-    """Rebuild dataset.json and splits/*.txt from the samples and failure records under `root`."""
+    """Rebuild dataset.json and splits/*.txt from the samples and failure records under `root`.
+
+    Each sample is listed in the split its file records (an unreadable one: where the manifest listed
+    it), so rewriting never moves a sample; `num_samples` never shrinks below what the manifest says
+    (a shard of a smaller run finishing after a larger one keeps the larger count)."""
     root = Path(root)
     try:
-        previous = (read_manifest(root) or {}).get("samples", {})
+        old = read_manifest(root) or {}
     except DatasetError:
-        previous = {}
-    assignment = split_of(num_samples, cfg.dataset.seed, cfg.dataset.split_fractions)
+        old = {}
+    previous = old.get("samples", {})
+    num_samples = max(num_samples, int(old.get("num_samples", 0)))
     present = {i: p for i, p in list_samples(root).items() if i < num_samples}
     failures = {k: v for k, v in read_failures(root).items()
                 if int(k.removeprefix("sample_")) < num_samples
                 and int(k.removeprefix("sample_")) not in present}
+    entries = {path.stem: _sample_entry(path, previous.get(path.stem, {})) for path in present.values()}
+    assignment = {i: entries[p.stem].get("split") or recorded_split(old, p.stem)
+                  or split_of(i, cfg.dataset.seed, cfg.dataset.split_fractions) for i, p in present.items()}
     splits = {s: [i for i in present if assignment[i] == s] for s in SPLITS}
     missing = num_samples - len(present) - len(failures)
     manifest = {
@@ -112,12 +116,13 @@ def write_manifest(root: str | Path, cfg: Config, num_samples: int, status: str 
         "eventkubric_version": __version__,
         "name": cfg.name,
         "seed": cfg.dataset.seed,
-        **identity(cfg, num_samples),
+        **identity(cfg),
+        "num_samples": num_samples,
         "status": status or ("complete" if len(present) == num_samples else "incomplete"),
         "counts": {"samples": len(present), "failed": len(failures), "missing": missing,
                    **{s: len(v) for s, v in splits.items()}},
         "splits": {s: split_text(v).split() for s, v in splits.items()},
-        "samples": {path.stem: _sample_entry(path, previous.get(path.stem, {})) for path in present.values()},
+        "samples": entries,
         "failed": failures,
     }
     for split, indices in splits.items():

@@ -117,7 +117,8 @@ def with_added_keys(stored: dict, defaults: dict) -> dict:
 
 
 def check_existing(root: Path, cfg: Config, num_samples: int, overwrite: bool) -> None:
-    """Refuse a folder holding something else, or a dataset made with different settings."""
+    """Refuse a folder holding something else, a dataset made with different settings, or fewer samples
+    than the dataset has: a dataset grows (more samples make only the new ones) but never shrinks."""
     if not root.exists():
         return
     if not (root / MANIFEST).exists():
@@ -127,16 +128,21 @@ def check_existing(root: Path, cfg: Config, num_samples: int, overwrite: bool) -
     if overwrite:
         return
     manifest = read_manifest(root)
-    wanted = json.loads(json.dumps(identity(cfg, num_samples)))
+    wanted = json.loads(json.dumps(identity(cfg)))
     stored = {key: manifest.get(key) for key in wanted}
     if isinstance(stored["config"], dict):  # a manifest from before the Runtime split lists its keys too
         stored["config"] = split_runtime(stored["config"])[0]
-        stored["config"] = with_added_keys(stored["config"], json.loads(json.dumps(identity(Config(), 0)["config"])))
+        stored["config"] = with_added_keys(stored["config"], json.loads(json.dumps(identity(Config())["config"])))
     diff = _differences(stored, wanted)
     if diff:
         raise DatasetError(f"'{root}' was made with different settings ({'; '.join(diff[:3])}"
                            f"{'; ...' if len(diff) > 3 else ''}); rerun with the same ones, "
                            "choose another --out, or pass --overwrite to discard it")
+    recorded = int(manifest.get("num_samples", 0))
+    if num_samples < recorded:
+        raise DatasetError(f"'{root}' is a dataset of {recorded} samples; --num-samples {num_samples} would "
+                           f"shrink it, which gen never does: ask for {recorded} or more to grow it, or pass "
+                           "--overwrite to discard it")
 
 
 def make_plan(args: argparse.Namespace) -> Plan:
@@ -246,8 +252,9 @@ def finish_manifest(root: Path, cfg: Config, num_samples: int) -> dict:
 def generate(plan: Plan) -> int:
     existing = list_samples(plan.root)
     todo = [i for i in plan.indices if i not in existing]
-    assignment = split_of(plan.num_samples, plan.cfg.dataset.seed, plan.cfg.dataset.split_fractions)
-    jobs = [SampleJob(str(plan.root), i, plan.cfg, plan.runtime, assignment[i], plan.threads) for i in todo]
+    seed, fractions = plan.cfg.dataset.seed, plan.cfg.dataset.split_fractions
+    jobs = [SampleJob(str(plan.root), i, plan.cfg, plan.runtime, split_of(i, seed, fractions), plan.threads)
+            for i in todo]
     log.info("start: %d of %d samples to make (%s, seed %d, backend %s, %d workers x %d threads)", len(todo),
              len(plan.indices), plan.cfg.name, plan.cfg.dataset.seed, plan.backend, plan.workers, plan.threads)
     progress = Progress(plan, len(plan.indices) - len(todo))

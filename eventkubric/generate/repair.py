@@ -19,7 +19,7 @@ from eventkubric.contract.layout import DAMAGED_DIR, MANIFEST, sample_index, sam
 from eventkubric.contract.sample_file import open_sample
 from eventkubric.contract.schema import ATTR
 from eventkubric.dataset.checks import SampleReport
-from eventkubric.dataset.manifest import read_manifest, split_of
+from eventkubric.dataset.manifest import read_manifest, recorded_split, split_of
 from eventkubric.errors import DatasetError, SampleError
 from eventkubric.generate.backends import run_pool
 from eventkubric.generate.command import finish_manifest
@@ -76,7 +76,6 @@ def repair(root: Path, reports: list[SampleReport]) -> int:
     base = dataset_config(manifest, [r for r in reports if r.ok])
     cfg, runtime = settings_from_dict(base)
     num_samples = int(manifest["num_samples"])
-    assignment = split_of(num_samples, cfg.dataset.seed, cfg.dataset.split_fractions)
     threads = runtime.render.threads or len(os.sched_getaffinity(0))
     (root / DAMAGED_DIR).mkdir(exist_ok=True)
     jobs, expected = [], {}
@@ -88,8 +87,9 @@ def repair(root: Path, reports: list[SampleReport]) -> int:
         expected[index] = entry.get("content_sha256") or attrs.get(ATTR.content_sha256) or {}
         os.replace(report.path, root / DAMAGED_DIR / report.path.name)
         job_cfg, job_runtime = settings_from_dict(attrs[ATTR.config]) if ATTR.config in attrs else (cfg, runtime)
-        jobs.append(SampleJob(str(root), index, job_cfg, job_runtime, assignment[index], threads,
-                              first_attempt=attempt))
+        split = recorded_split(manifest, report.path.stem) or split_of(index, cfg.dataset.seed,
+                                                                        cfg.dataset.split_fractions)
+        jobs.append(SampleJob(str(root), index, job_cfg, job_runtime, split, threads, first_attempt=attempt))
     outcomes: dict[int, SampleOutcome] = {}
     run_pool(jobs, 1, threads, cfg.dataset.max_retries, lambda o: outcomes.setdefault(o.index, o))
     finish_manifest(root, cfg, num_samples)

@@ -111,10 +111,10 @@ def write_synthetic_sample(path: Path, index: int = 0, frames: int = 6, height: 
 def write_synthetic_dataset(root: Path, num_samples: int = 4, **kwargs) -> Path:
     """A dataset folder as eventkubric-gen leaves it: samples with their splits, dataset.json, splits/."""
     cfg = load_config("smoke")
-    assignment = split_of(num_samples, cfg.dataset.seed, cfg.dataset.split_fractions)
     (root / SAMPLES_DIR).mkdir(parents=True, exist_ok=True)
     for index in range(num_samples):
-        write_synthetic_sample(sample_path(root, index), index=index, split=assignment[index], **kwargs)
+        split = split_of(index, cfg.dataset.seed, cfg.dataset.split_fractions)
+        write_synthetic_sample(sample_path(root, index), index=index, split=split, **kwargs)
     write_manifest(root, cfg, num_samples)
     return root
 

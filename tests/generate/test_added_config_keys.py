@@ -15,7 +15,7 @@ from eventkubric.generate.command import check_existing
 
 
 def _dataset_made_without(root, cfg, section: str, key: str) -> None:
-    stored = identity(cfg, 2)
+    stored = {**identity(cfg), "num_samples": 2}
     del stored["config"][section][key]
     root.mkdir()
     (root / MANIFEST).write_text(json.dumps(stored))

@@ -96,10 +96,11 @@ def test_config_mismatch_with_an_existing_dataset(tmp_path, capsys, change, expe
     assert _tree(root) == before
 
 
-def test_sample_count_mismatch_with_an_existing_dataset(tmp_path, capsys):
+def test_fewer_samples_than_an_existing_dataset_has_are_refused(tmp_path, capsys):
     root = _existing(tmp_path)
     before = _tree(root)
-    _refused(capsys, ["--num-samples", "4", "--out", str(root), "--preset", "smoke"], "num_samples 3 -> 4")
+    _refused(capsys, ["--num-samples", "2", "--out", str(root), "--preset", "smoke"],
+             "is a dataset of 3 samples; --num-samples 2 would shrink it")
     assert _tree(root) == before
 
 
@@ -141,5 +142,27 @@ def test_thread_count_and_config_name_do_not_make_another_dataset():
     a, (b, runtime) = load_config("smoke"), load_settings("smoke", overrides=["render.threads=3"])
     assert runtime.render.threads == 3
     b.name = "my_copy_of_smoke"
-    assert identity(a, 3) == identity(b, 3) != identity(a, 4)
-    assert identity(a, 3) != identity(load_config("smoke", overrides=["render.samples=8"]), 3)
+    assert identity(a) == identity(b)
+    assert identity(a) != identity(load_config("smoke", overrides=["render.samples=8"]))
+
+
+@pytest.mark.parametrize("setting, expect", [
+    ("render.width=100000", "config key 'render.width': must be <= 8192"),
+    ("render.height=9000", "config key 'render.height': must be <= 8192"),
+    ("render.num_frames=100000", "config key 'render.num_frames': must be <= 9600"),
+    ("render.samples=1000000", "config key 'render.samples': must be <= 16384"),
+    ("tracks.num_tracks=10000000", "config key 'tracks.num_tracks': must be <= 65536"),
+    ("scene.static_objects=[10,5000]", "config key 'scene.static_objects': must be <= 1000"),
+    ("upsample.max_subframes=100000", "config key 'upsample.max_subframes': must be <= 4096"),
+    ("render.width=8192", "render.width x render.height must be <= 4194304"),
+])
+def test_a_size_past_its_bound_is_refused_before_anything_runs(tmp_path, capsys, setting, expect):
+    _refused(capsys, ["--num-samples", "1", "--out", str(tmp_path / "ds"), "--preset", "smoke", "--set", setting,
+                      *(["--set", "render.height=1024"] if setting == "render.width=8192" else [])], expect)
+    assert not (tmp_path / "ds").exists()
+
+
+def test_the_largest_sizes_the_bounds_allow_are_accepted():
+    cfg = load_config("eventkubric", overrides=["render.width=2048", "render.height=2048", "tracks.num_tracks=6990",
+                                                "render.num_frames=9600"])
+    assert cfg.render.width * cfg.render.height == 2048 * 2048
