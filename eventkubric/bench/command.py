@@ -48,6 +48,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         "stage that plots, the figure beside it as .png)")
     parser.add_argument("--frames", type=int, default=None, metavar="N",
                         help="bench paper only: a clip of N frames, projected to the full sample")
+    parser.add_argument("--draws", type=int, default=None, metavar="N",
+                        help="bench draws only: survey the first N scenes of the paper preset (default 20)")
     fidelity = parser.add_argument_group("bench fidelity only (docs/upsample.md, \"Event fidelity\")")
     fidelity.add_argument("--size", type=int, default=None, metavar="PX",
                           help="render the scenes at PX x PX (default 64) with the samples per pixel that keep "
@@ -72,6 +74,8 @@ def _run_stage(module, args: argparse.Namespace) -> tuple[dict, int]:
         raise InputError(f"{', '.join(given)} apply to 'eventkubric bench gpu' only")
     if args.frames is not None and args.stage != "paper":
         raise InputError("--frames applies to 'eventkubric bench paper' only")
+    if args.draws is not None and args.stage != "draws":
+        raise InputError("--draws applies to 'eventkubric bench draws' only")
     given = [f"--{name}" for name in FIDELITY_OPTIONS if getattr(args, name) is not None]
     if given and args.stage != "fidelity":
         raise InputError(f"{', '.join(given)} apply to 'eventkubric bench fidelity' only")
@@ -82,6 +86,8 @@ def _run_stage(module, args: argparse.Namespace) -> tuple[dict, int]:
                                     variants=args.variants), 0
     if args.stage == "paper":
         return module.run_benchmark(quick=args.quick, frames=args.frames), 0
+    if args.stage == "draws":
+        return module.run_benchmark(quick=args.quick, draws=args.draws), 0
     if args.stage != "gpu":
         return module.run_benchmark(quick=args.quick), 0
     if args.make_keyframes:

@@ -43,6 +43,5 @@ def survey(preset: str, count: int, seed: int = 0, log: Path | None = None) -> d
             "seconds_per_draw": (time.perf_counter() - start) / max(count, 1)}
 
 
-def run_benchmark(quick: bool, draws: int | None = None, log: str | None = None) -> dict:
-    return survey("eventkubric", QUICK_DRAWS if quick or draws is None else draws,
-                  log=Path(log) if log else None)
+def run_benchmark(quick: bool, draws: int | None = None) -> dict:
+    return survey("eventkubric", QUICK_DRAWS if quick or draws is None else draws)

@@ -18,21 +18,30 @@ from pybullet_utils.bullet_client import BulletClient
 from eventkubric.errors import AssetError
 from eventkubric.native_output import native_output_to
 from eventkubric.scene.catalog import AssetRef, bundled_refs, dropped_meshes, pybullet_data_dir
+from eventkubric.scene.collision import collision_vertices
 from eventkubric.scene.prepare import prepare_asset
 
 
 def collision_problem(collision_path: str) -> str | None:
     """Why PyBullet cannot use this collision OBJ as a body's shape (None: it can)."""
-    with native_output_to(None):
-        client = BulletClient(connection_mode=pybullet.DIRECT)
     try:
-        shape = client.createCollisionShape(pybullet.GEOM_MESH, fileName=collision_path)
-        body = client.createMultiBody(baseMass=1.0, baseCollisionShapeIndex=shape)
-        low, high = (np.asarray(corner) for corner in client.getAABB(body))
-    except pybullet.error as exc:
-        return f"PyBullet cannot load its collision shape ({exc})"
-    finally:
-        client.disconnect()
+        vertices = collision_vertices(collision_path)
+    except (OSError, ValueError) as exc:
+        return f"its collision shape cannot be read ({exc})"
+    if len(vertices) < 4 or not np.all(np.isfinite(vertices)):
+        return "its collision shape has too few or non-finite vertices"
+    if np.linalg.matrix_rank(vertices - vertices.mean(axis=0)) < 3:
+        return "its collision shape is flat (no volume)"
+    with native_output_to(None):  # PyBullet's banner and warnings
+        client = BulletClient(connection_mode=pybullet.DIRECT)
+        try:
+            shape = client.createCollisionShape(pybullet.GEOM_MESH, fileName=collision_path)
+            body = client.createMultiBody(baseMass=1.0, baseCollisionShapeIndex=shape)
+            low, high = (np.asarray(corner) for corner in client.getAABB(body))
+        except pybullet.error as exc:
+            return f"PyBullet cannot load its collision shape ({exc})"
+        finally:
+            client.disconnect()
     if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high)) and np.all(high > low)):
         return "its collision shape has an empty or non-finite bounding box"
     return None

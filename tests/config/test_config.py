@@ -96,3 +96,18 @@ def test_cli_reports_config_error_in_one_line_with_status_2(tmp_path):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "render.fps" in lines[0]
     assert not out.exists()
+
+
+def test_the_presets_and_the_asset_catalog_are_the_files_at_the_repository_root():
+    """pipelines/ and assets/ beside eventkubric/ are what a user reads and edits, and what runs."""
+    from pathlib import Path
+
+    from eventkubric.config.settings import PRESETS
+    from eventkubric.scene.catalog import CATALOG
+
+    root = Path(__file__).resolve().parents[2]
+    names = sorted(p.stem for p in (root / "pipelines").glob("*.toml") if not p.stem.startswith("train_"))
+    assert names == preset_names()
+    for name in names:
+        assert Path(PRESETS / f"{name}.toml").samefile(root / "pipelines" / f"{name}.toml")
+    assert Path(CATALOG).samefile(root / "assets" / "catalog.toml")

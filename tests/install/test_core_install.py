@@ -10,7 +10,7 @@ import json
 import zipfile
 from email.parser import Parser
 
-from tests.install.venvs import GEN_ONLY, checked, run, user_env
+from tests.install.venvs import GEN_ONLY, REPO, checked, run, user_env
 
 PROBE = """
 import importlib.util, json, sys
@@ -41,6 +41,14 @@ def test_wheel_metadata_requires_no_blender_and_no_exact_numpy_or_torch(wheel):
     assert {"gen", "ray", "test"} <= set(metadata.get_all("Provides-Extra"))
     assert {"eventkubric/config/presets/smoke.toml", "eventkubric/config/sensor_presets.toml",
             "eventkubric/scene/catalog.toml"} <= set(names)
+
+
+def test_the_wheel_carries_the_pipelines_and_the_asset_catalog_of_the_repository_root(wheel):
+    """pipelines/ and assets/ at the root are what a user edits; the package reaches them by symlink."""
+    with zipfile.ZipFile(wheel) as archive:
+        for path in sorted((REPO / "pipelines").glob("*.toml")):
+            assert archive.read(f"eventkubric/config/presets/{path.name}") == path.read_bytes(), path.name
+        assert archive.read("eventkubric/scene/catalog.toml") == (REPO / "assets" / "catalog.toml").read_bytes()
 
 
 def test_core_install_reads_a_dataset_made_here_and_validates_it(core_venv, main_dataset, tmp_path):
