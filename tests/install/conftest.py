@@ -44,12 +44,14 @@ def gen_venv(tmp_path_factory, wheel) -> Path:
 
 @pytest.fixture(scope="session")
 def main_dataset(tmp_path_factory) -> Path:
-    """Two smoke samples made by the development environment (this checkout), for the installs to read."""
+    """Two smoke samples made by the development environment (this checkout), for the installs to read;
+    both in train (each sample's split is drawn from (seed, index): with seed 0, sample 1 is in val)."""
     root = tmp_path_factory.mktemp("made_here") / "smoke"
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]),
                OMP_NUM_THREADS="1")
     checked(run([sys.executable, "-m", "eventkubric", "gen", "--num-samples", "2", "--out", root, "--preset",
-                 "smoke", "--no-progress", "--set", "upsample.interpolator=linear"], cwd=REPO, env=env))
+                 "smoke", "--no-progress", "--set", "upsample.interpolator=linear",
+                 "--set", "dataset.split_fractions=[1.0, 0.0, 0.0]"], cwd=REPO, env=env))
     return root
 
 
