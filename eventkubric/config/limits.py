@@ -15,8 +15,8 @@ from eventkubric.config.loader import fail
 
 # key -> (largest value, why); a [min, max] range is bounded by its max
 LIMITS: dict[str, tuple[int, str]] = {
-    "render.width": (8192, "8K: the largest film a worker's per-frame passes fit in memory"),
-    "render.height": (8192, "8K: the largest film a worker's per-frame passes fit in memory"),
+    "render.width": (8192, "8K; width x height is bounded too, by a worker's memory"),
+    "render.height": (8192, "8K; width x height is bounded too, by a worker's memory"),
     "render.num_frames": (9600, "200 s at 48 fps: tracks hold num_tracks x num_frames in memory"),
     "render.samples": (16384, "Cycles' sample count beyond which the noise no longer falls visibly"),
     "render.adaptive_min_samples": (16384, "as render.samples"),
