@@ -47,7 +47,9 @@ def test_closed_stdout_is_quiet(argv, tmp_path):
     ["validate", "{data}"], ["stats", "{data}", "--out", "stats"], ["export", "{data}", "evt", "--format", "evt3"],
     ["export-etap", "{data}", "etap"], ["preview", "{data}/samples/sample_000000.h5", "--out", "p.mp4"],
     ["gen", "--num-samples", "1", "--out", "{data}", "--no-progress", *TINY],
-    ["render", "--out", "render", *TINY]], ids=lambda argv: argv[0])
+    ["render", "--out", "render", *TINY],
+    ["train", "--config", "train_tiny", "--data", "synthetic:2", "--out", "run", "--set", "train.steps=2"]],
+    ids=lambda argv: argv[0])
 def test_every_printing_command_ends_quietly_on_a_closed_stdout(argv, dataset, tmp_path):
     result = closed_stdout_run([arg.replace("{data}", str(dataset)) for arg in argv], tmp_path)
     assert result.stderr == "" and result.returncode == 1
