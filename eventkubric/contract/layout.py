@@ -31,6 +31,9 @@ SUFFIX = ".h5"
 _SPLIT_LINE = re.compile(r"^(?:sample_)?(\d+)(?:\.h5)?$")
 
 
+MAX_SAMPLES = 1_000_000  # sample names have six digits, so a listing sorts by name as by index
+
+
 def sample_name(index: int) -> str:
     return f"sample_{index:06d}"
 

@@ -22,8 +22,9 @@ from pathlib import Path
 from eventkubric.atomic import remove_stale_partials
 from eventkubric.config.runtime import Runtime, split_runtime
 from eventkubric.config.settings import Config, add_config_arguments, settings_from_args
-from eventkubric.contract.layout import (DAMAGED_DIR, FAILED_DIR, LOG_FILE, MANIFEST, PROGRESS_FILE, SAMPLES_DIR,
-                                         SPLITS_DIR, STAGE_LOG, WORK_DIR, list_samples, sample_name, sample_path)
+from eventkubric.contract.layout import (DAMAGED_DIR, FAILED_DIR, LOG_FILE, MANIFEST, MAX_SAMPLES, PROGRESS_FILE,
+                                         SAMPLES_DIR, SPLITS_DIR, STAGE_LOG, WORK_DIR, list_samples, sample_name,
+                                         sample_path)
 from eventkubric.dataset.manifest import identity, read_manifest, split_of, write_manifest
 from eventkubric.errors import ConfigError, DatasetError, EventKubricError
 from eventkubric.generate.backends import import_ray, run_pool, run_ray
@@ -146,8 +147,8 @@ def check_existing(root: Path, cfg: Config, num_samples: int, overwrite: bool) -
 
 
 def make_plan(args: argparse.Namespace) -> Plan:
-    if args.num_samples <= 0:
-        raise DatasetError(f"--num-samples must be >= 1, got {args.num_samples}")
+    if not 0 < args.num_samples <= MAX_SAMPLES:
+        raise DatasetError(f"--num-samples must be in 1..{MAX_SAMPLES}, got {args.num_samples}")
     if args.workers <= 0:
         raise DatasetError(f"--workers must be >= 1, got {args.workers}")
     cfg, runtime = settings_from_args(args)

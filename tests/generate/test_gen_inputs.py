@@ -29,7 +29,7 @@ def _tree(path: Path) -> dict[str, bytes]:
     return {str(p.relative_to(path)): p.read_bytes() for p in sorted(path.rglob("*")) if p.is_file()}
 
 
-@pytest.mark.parametrize("n", ["0", "-3"])
+@pytest.mark.parametrize("n", ["0", "-3", "1000001"])
 def test_non_positive_sample_count(tmp_path, capsys, n):
     _refused(capsys, ["--num-samples", n, "--out", str(tmp_path / "ds"), "--preset", "smoke"], "--num-samples")
     assert not (tmp_path / "ds").exists()
@@ -132,7 +132,7 @@ def test_console_entry_point_exit_status(tmp_path):
     result = subprocess.run([sys.executable, "-c", code, "--num-samples", "0", "--out", str(tmp_path / "d")],
                             env=env, capture_output=True, text=True, cwd=REPO)
     assert result.returncode == 2 and "Traceback" not in result.stderr
-    assert result.stderr.strip().splitlines() == ["eventkubric: error: --num-samples must be >= 1, got 0"]
+    assert result.stderr.strip().splitlines() == ["eventkubric: error: --num-samples must be in 1..1000000, got 0"]
 
 
 def test_thread_count_and_config_name_do_not_make_another_dataset():
