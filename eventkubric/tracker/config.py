@@ -1,4 +1,5 @@
-"""Typed tracker configuration (model, losses, training, evaluation) read from `config/presets/train_*.toml`.
+"""Typed tracker configuration (model, losses, training, evaluation) read from `pipelines/train_*.toml`
+(package data as `config/presets/`).
 
 Loading reuses `eventkubric.config.loader.merge_into`, so an unknown key or a wrong type fails with one line
 naming the dotted key, exactly as for the pipeline presets.
