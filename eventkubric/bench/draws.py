@@ -18,9 +18,11 @@ from eventkubric.generate.chain import SampleKey, Scene, Simulate, run_chain
 QUICK_DRAWS = 20
 
 
-def survey(preset: str, count: int, seed: int = 0, log: Path | None = None) -> dict:
-    """Indices 0..count-1 of `preset` at `seed` through scene + simulate; failures and assets drawn."""
-    cfg = load_config(preset)
+def survey(preset: str, count: int, seed: int = 0, overrides: tuple[str, ...] = (),
+           log: Path | None = None) -> dict:
+    """Indices 0..count-1 of `preset` (with `--set` style `overrides`) at `seed` through scene + simulate;
+    failures and assets drawn."""
+    cfg = load_config(preset, overrides=overrides)
     failures: dict[int, str] = {}
     drawn: collections.Counter[str] = collections.Counter()
     start = time.perf_counter()
