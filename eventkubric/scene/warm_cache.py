@@ -22,8 +22,9 @@ def _prepare(ref: AssetRef) -> str:
 
 
 def prepare_all(sources: list[str], user_dirs: list[str], workers: int = 1, progress: bool = False) -> dict:
-    """Build every missing prepared asset; returns how many used each collision method."""
-    refs = [ref for refs in asset_pool(sources, user_dirs).values() for ref in refs]
+    """Build every missing prepared asset (the catalog's dropped meshes aside: no scene draws them);
+    returns how many used each collision method."""
+    refs = [ref for refs in asset_pool(sources, user_dirs).values() for ref in refs if ref.dropped is None]
     counts: dict[str, int] = {}
     with ProcessPoolExecutor(max_workers=max(1, workers)) as pool:
         results = pool.map(_prepare, refs, chunksize=8)
