@@ -19,14 +19,14 @@ QUICK_DRAWS = 20
 
 
 def survey(preset: str, count: int, seed: int = 0, overrides: tuple[str, ...] = (),
-           log: Path | None = None) -> dict:
-    """Indices 0..count-1 of `preset` (with `--set` style `overrides`) at `seed` through scene + simulate;
-    failures and assets drawn."""
+           log: Path | None = None, first: int = 0) -> dict:
+    """Indices first..first+count-1 of `preset` (with `--set` style `overrides`) at `seed` through scene +
+    simulate; failures and assets drawn."""
     cfg = load_config(preset, overrides=overrides)
     failures: dict[int, str] = {}
     drawn: collections.Counter[str] = collections.Counter()
     start = time.perf_counter()
-    for index in range(count):
+    for index in range(first, first + count):
         key = SampleKey(seed, index)
         began = time.perf_counter()
         try:

@@ -36,6 +36,7 @@ FLOOR_DEPTH_LIMIT = -1.0  # m; an object centre below this fell through the floo
 # at frame 0; fixed in seconds so the throw does not move with the frame rate.
 PREROLL_S = 1.0 / 48.0
 REST_CHECK_S = 1.0 / 48.0  # how often settling looks at the speeds
+STACK_GAP = 0.01  # m between an object lifted above the others (`stack_above`) and the highest of them
 
 
 def steps_for(seconds: float, step_hz: float) -> int:
@@ -86,7 +87,8 @@ class _World:
         return any(self.client.getClosestPoints(body, other, 0.0) for other in others)
 
     def place(self, body: int, obj: ObjectSpec, rng: np.random.Generator, cfg: Config) -> np.ndarray:
-        """Resample the position in the object's spawn box until it touches nothing (Kubric: 100 tries)."""
+        """Resample the position in the object's spawn box until it touches nothing (Kubric: 100 tries),
+        else stack it above everything placed so far."""
         orientation = self.client.getBasePositionAndOrientation(body)[1]
         box = spawn_box(cfg.scene, obj.is_dynamic)
         low, high = position_range(collision_vertices(obj.collision_path), obj.rotation, *box, obj.scale)
@@ -96,9 +98,20 @@ class _World:
             if not self.overlaps(body):
                 return position
             position = np.asarray(sample_position(rng, low, high))
-        raise SimulationError(f"no overlap-free place for object {obj.index} ('{obj.asset_id}') after "
-                              f"{cfg.scene.spawn_tries} tries; raise scene.spawn_tries or use "
-                              "fewer/smaller objects")
+        return self.stack_above(body, obj, position, orientation)
+
+    def stack_above(self, body: int, obj: ObjectSpec, position: np.ndarray, orientation) -> np.ndarray:
+        """Lift an object that found no free place in its box straight above every other body (it falls
+        onto them): Kubric gives up on such a scene (paper index 579 of seed 0, 1 in 2000 draws); lifting
+        changes only the scenes that failed so, and draws nothing from the generator."""
+        self.client.resetBasePositionAndOrientation(body, position.tolist(), orientation)
+        top = max([0.0] + [self.client.getAABB(b)[1][2] for b in self.bodies if b != body])
+        lifted = position + np.array([0.0, 0.0, top - self.client.getAABB(body)[0][2] + STACK_GAP])
+        self.client.resetBasePositionAndOrientation(body, lifted.tolist(), orientation)
+        if self.overlaps(body):  # nothing is above `top`: this would be a PyBullet bug
+            raise SimulationError(f"no overlap-free place for object {obj.index} ('{obj.asset_id}'), even "
+                                  "above the others; the sample can be retried")
+        return lifted
 
     def step(self, count: int) -> None:
         for _ in range(count):

@@ -11,9 +11,8 @@ def test_the_survey_counts_draws_and_records_each_failure_with_its_index(tmp_pat
     ok = survey("smoke", 3, log=log)
     assert ok["draws"] == 3 and ok["failures"] == 0 and ok["objects"] >= 9
     assert [json.loads(line)["index"] for line in log.read_text().splitlines()] == [0, 1, 2]
-    crowded = survey("smoke", 2, overrides=("scene.static_objects=[40,40]", "scene.spawn_tries=1",
-                                            "scene.object_scale=[3.0,3.0]"))
-    assert crowded["failures"] == 2 and "no overlap-free place" in crowded["failed"]["0"]
+    exploding = survey("smoke", 2, overrides=("physics.max_speed=0.5",), first=5)
+    assert exploding["failures"] == 2 and "physics exploded" in exploding["failed"]["5"]
 
 
 def test_draws_only_for_bench_draws(capfd):

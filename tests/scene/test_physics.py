@@ -134,12 +134,15 @@ def test_dynamic_objects_are_thrown_with_their_inward_velocity(solids_folder):
     assert np.mean(radial) < 0
 
 
-def test_impossible_placement_raises_simulation_error(cube_folder):
+def test_an_object_with_no_free_place_in_its_box_is_stacked_above_the_others(cube_folder):
+    """Kubric gives up on such a scene; here every draw completes (paper index 579 of seed 0 was one):
+    the cubes, all drawn at one point, are stacked and fall off each other onto the floor."""
     cfg = _user_config(cube_folder, "scene.static_objects=[3, 3]", "scene.dynamic_objects=[0, 0]",
                        "scene.static_spawn_min=[0.0, 0.0, 0.0]", "scene.static_spawn_max=[0.0, 0.0, 0.0]",
                        "scene.spawn_tries=5")
-    with pytest.raises(SimulationError, match="no overlap-free place.*5 tries"):
-        simulate(sample_scene(cfg, 0, 0), cfg)
+    traj = simulate(sample_scene(cfg, 0, 0), cfg)
+    assert traj.extra["respawned_objects"] == 3  # the first, centred at z = 0, overlapped the floor
+    assert np.all(np.isfinite(traj.object_poses)) and np.all(traj.object_poses[:, :, 2, 3] > 0.0)
 
 
 def test_explosion_raises_simulation_error(cube_folder):
