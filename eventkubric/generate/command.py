@@ -22,8 +22,9 @@ from pathlib import Path
 from eventkubric.atomic import remove_stale_partials
 from eventkubric.config.runtime import Runtime, split_runtime
 from eventkubric.config.settings import Config, add_config_arguments, settings_from_args
-from eventkubric.contract.layout import (DAMAGED_DIR, FAILED_DIR, LOG_FILE, MANIFEST, PROGRESS_FILE, SAMPLES_DIR,
-                                         SPLITS_DIR, STAGE_LOG, WORK_DIR, list_samples, sample_name, sample_path)
+from eventkubric.contract.layout import (DAMAGED_DIR, FAILED_DIR, LOG_FILE, MANIFEST, MAX_SAMPLES, PROGRESS_FILE,
+                                         SAMPLES_DIR, SPLITS_DIR, STAGE_LOG, WORK_DIR, list_samples, sample_name,
+                                         sample_path)
 from eventkubric.dataset.manifest import identity, read_manifest, split_of, write_manifest
 from eventkubric.errors import ConfigError, DatasetError, EventKubricError
 from eventkubric.generate.backends import import_ray, run_pool, run_ray
@@ -117,7 +118,8 @@ def with_added_keys(stored: dict, defaults: dict) -> dict:
 
 
 def check_existing(root: Path, cfg: Config, num_samples: int, overwrite: bool) -> None:
-    """Refuse a folder holding something else, or a dataset made with different settings."""
+    """Refuse a folder holding something else, a dataset made with different settings, or fewer samples
+    than the dataset has: a dataset grows (more samples make only the new ones) but never shrinks."""
     if not root.exists():
         return
     if not (root / MANIFEST).exists():
@@ -127,21 +129,26 @@ def check_existing(root: Path, cfg: Config, num_samples: int, overwrite: bool) -
     if overwrite:
         return
     manifest = read_manifest(root)
-    wanted = json.loads(json.dumps(identity(cfg, num_samples)))
+    wanted = json.loads(json.dumps(identity(cfg)))
     stored = {key: manifest.get(key) for key in wanted}
     if isinstance(stored["config"], dict):  # a manifest from before the Runtime split lists its keys too
         stored["config"] = split_runtime(stored["config"])[0]
-        stored["config"] = with_added_keys(stored["config"], json.loads(json.dumps(identity(Config(), 0)["config"])))
+        stored["config"] = with_added_keys(stored["config"], json.loads(json.dumps(identity(Config())["config"])))
     diff = _differences(stored, wanted)
     if diff:
         raise DatasetError(f"'{root}' was made with different settings ({'; '.join(diff[:3])}"
                            f"{'; ...' if len(diff) > 3 else ''}); rerun with the same ones, "
                            "choose another --out, or pass --overwrite to discard it")
+    recorded = int(manifest.get("num_samples", 0))
+    if num_samples < recorded:
+        raise DatasetError(f"'{root}' is a dataset of {recorded} samples; --num-samples {num_samples} would "
+                           f"shrink it, which gen never does: ask for {recorded} or more to grow it, or pass "
+                           "--overwrite to discard it")
 
 
 def make_plan(args: argparse.Namespace) -> Plan:
-    if args.num_samples <= 0:
-        raise DatasetError(f"--num-samples must be >= 1, got {args.num_samples}")
+    if not 0 < args.num_samples <= MAX_SAMPLES:
+        raise DatasetError(f"--num-samples must be in 1..{MAX_SAMPLES}, got {args.num_samples}")
     if args.workers <= 0:
         raise DatasetError(f"--workers must be >= 1, got {args.workers}")
     cfg, runtime = settings_from_args(args)
@@ -246,8 +253,9 @@ def finish_manifest(root: Path, cfg: Config, num_samples: int) -> dict:
 def generate(plan: Plan) -> int:
     existing = list_samples(plan.root)
     todo = [i for i in plan.indices if i not in existing]
-    assignment = split_of(plan.num_samples, plan.cfg.dataset.seed, plan.cfg.dataset.split_fractions)
-    jobs = [SampleJob(str(plan.root), i, plan.cfg, plan.runtime, assignment[i], plan.threads) for i in todo]
+    seed, fractions = plan.cfg.dataset.seed, plan.cfg.dataset.split_fractions
+    jobs = [SampleJob(str(plan.root), i, plan.cfg, plan.runtime, split_of(i, seed, fractions), plan.threads)
+            for i in todo]
     log.info("start: %d of %d samples to make (%s, seed %d, backend %s, %d workers x %d threads)", len(todo),
              len(plan.indices), plan.cfg.name, plan.cfg.dataset.seed, plan.backend, plan.workers, plan.threads)
     progress = Progress(plan, len(plan.indices) - len(todo))
