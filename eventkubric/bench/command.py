@@ -18,6 +18,7 @@ from eventkubric.generate import crash
 
 STAGES = {
     "scene": "eventkubric.bench.scene",
+    "draws": "eventkubric.bench.draws",
     "render": "eventkubric.bench.render",
     "upsample": "eventkubric.bench.upsample",
     "fidelity": "eventkubric.bench.fidelity",
@@ -48,6 +49,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         "stage that plots, the figure beside it as .png)")
     parser.add_argument("--frames", type=int, default=None, metavar="N",
                         help="bench paper only: a clip of N frames, projected to the full sample")
+    parser.add_argument("--draws", type=int, default=None, metavar="N",
+                        help="bench draws only: survey the first N scenes of the paper preset (default 20)")
     fidelity = parser.add_argument_group("bench fidelity only (docs/upsample.md, \"Event fidelity\")")
     fidelity.add_argument("--size", type=int, default=None, metavar="PX",
                           help="render the scenes at PX x PX (default 64) with the samples per pixel that keep "
@@ -77,6 +80,8 @@ def _run_stage(module, args: argparse.Namespace) -> tuple[dict, int]:
         raise InputError("--frames applies to 'eventkubric bench paper' only")
     if (args.real is not None) != (args.stage == "sensor"):
         raise InputError("'eventkubric bench sensor' needs --real FILE, and --real applies to it only")
+    if args.draws is not None and args.stage != "draws":
+        raise InputError("--draws applies to 'eventkubric bench draws' only")
     given = [f"--{name}" for name in FIDELITY_OPTIONS if getattr(args, name) is not None]
     if given and args.stage != "fidelity":
         raise InputError(f"{', '.join(given)} apply to 'eventkubric bench fidelity' only")
@@ -89,6 +94,8 @@ def _run_stage(module, args: argparse.Namespace) -> tuple[dict, int]:
         return module.run_benchmark(quick=args.quick, frames=args.frames), 0
     if args.stage == "sensor":
         return module.run_benchmark(args.real, quick=args.quick), 0
+    if args.stage == "draws":
+        return module.run_benchmark(quick=args.quick, draws=args.draws), 0
     if args.stage != "gpu":
         return module.run_benchmark(quick=args.quick), 0
     if args.make_keyframes:
