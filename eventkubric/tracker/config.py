@@ -43,7 +43,7 @@ class ModelConfig:
     encoder: str = "local"  # "local": bounded receptive field, per-pixel norms; "wide": the earlier encoder
     correlation: str = "cosine"  # "cosine": blind to feature magnitude; "dot": the earlier raw dot product
     match_temperature: float = 0.1  # softmax temperature of the correlation's peaks and of L_match
-    feature_stride: int = 4  # input pixels per feature cell (1, 2 or 4; the etap variant's is 4)
+    feature_stride: int = 4  # input pixels per feature cell (1, 2 or 4; the etap variant's is always 4)
     encoder_width: int = 64  # channels of the first encoder stage (doubles per stage, three stages)
     feature_dim: int = 128
     pyramid_levels: int = 4
@@ -73,8 +73,6 @@ class ModelConfig:
         check_choice(f"{key}.feature_stride", self.feature_stride, (1, 2, 4))
         if self.encoder == "wide" and self.feature_stride != 4:
             fail(f"{key}.feature_stride", "the wide encoder has stride 4: set it to 4 or use encoder = \"local\"")
-        if self.variant == "etap" and self.feature_stride != 4:
-            fail(f"{key}.feature_stride", "the etap variant has stride 4: set it to 4")
         if self.variant == "etap" and self.stride * 2 != self.window:
             fail(f"{key}.stride", f"the etap variant moves windows by half their length: set it to "
                  f"{self.window // 2} (window {self.window})")

@@ -154,7 +154,7 @@ class EtapStyleTracker(nn.Module):
         coords = torch.where(before[..., None], q_xy[:, None], coords)
         return coords, vis, desc
 
-    def _chain(self, pyramid: list[torch.Tensor], coords: torch.Tensor, desc: torch.Tensor, start: int,
+    def _chain(self, pyramid: list[torch.Tensor], coords: torch.Tensor, template: torch.Tensor, start: int,
                first: int, q_t: torch.Tensor) -> torch.Tensor:
         """Start each window step where the features match, step by step from `first` on.
 
@@ -169,7 +169,7 @@ class EtapStyleTracker(nn.Module):
             for step in range(first, cfg.window):
                 xy = coords[:, step - 1:step]
                 for _ in range(CHAIN_PASSES):
-                    corr = correlation([pyramid[0][:, step:step + 1]], xy, desc[:, step:step + 1], cfg.corr_radius,
+                    corr = correlation([pyramid[0][:, step:step + 1]], xy, template[:, step:step + 1], cfg.corr_radius,
                                        cfg.correlation == "cosine", self.stride)
                     match = match_probabilities(corr, 1, cfg.match_temperature)
                     xy = xy + expected_offsets(match, 1, cfg.corr_radius, self.stride)[..., 0, :]
@@ -190,12 +190,15 @@ class EtapStyleTracker(nn.Module):
         active = (q_t < start + s) & real
         coords, vis, desc = self._initial_state(start, q_t, q_xy, query_desc, previous)
         first = 1 if previous is None else s - cfg.stride
-        coords = self._chain(pyramid, coords, desc, start, first, q_t)
+        # matched against the query's own descriptor: the refined one (tokens, visibility) drifts with
+        # every iteration, and matching it moved points off by 0.2-0.3 px on the analytic check
+        template = query_desc[:, None].expand_as(desc)
+        coords = self._chain(pyramid, coords, template, start, first, q_t)
         time_code = sincos_1d(torch.arange(s, device=fmaps.device), cfg.hidden_dim)[None, :, None]
         estimates = []
         for _ in range(iterations):
             coords = coords.detach()
-            corr = correlation(pyramid, coords, desc, cfg.corr_radius, cfg.correlation == "cosine", self.stride)
+            corr = correlation(pyramid, coords, template, cfg.corr_radius, cfg.correlation == "cosine", self.stride)
             match = match_probabilities(corr, cfg.pyramid_levels, cfg.match_temperature)
             disp = fourier_features(coords - coords[:, :1], cfg.displacement_frequencies)
             tokens = self.token_proj(torch.cat([disp, corr, match, desc, vis[..., None]], dim=-1))

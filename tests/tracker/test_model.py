@@ -34,7 +34,8 @@ def test_forward_shapes_and_iterations(tiny_config):
     assert out.tracks.shape == (2, 10, 6, 2) and out.visibility_logits.shape == (2, 10, 6)
     assert [w.start for w in out.windows] == [0, 4]
     assert all(len(w.tracks) == 4 and w.tracks[0].shape == (2, 8, 6, 2) for w in out.windows)
-    assert out.fmaps.shape == (2, 10, 16, 8, 8)  # stride 4
+    cells = 32 // tiny_config.model.feature_stride  # the features' stride (the tiny model's is 1)
+    assert out.fmaps.shape == (2, 10, 16, cells, cells)
     with torch.no_grad():
         assert len(model.eval()(reps, queries).windows[0].tracks) == 6
     # the padded tail: steps 8, 9 come from the last window, steps 4..7 were overwritten by it too
