@@ -31,6 +31,7 @@ STAGES = {
     "loader": "eventkubric.bench.loader",
     "tracker": "eventkubric.bench.tracker",
     "learning": "eventkubric.bench.learning",
+    "matching": "eventkubric.bench.matching",
     "stress": "eventkubric.bench.stress",
     "gpu": "eventkubric.bench.gpu.checks",
     "paper": "eventkubric.bench.paper",

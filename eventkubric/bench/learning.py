@@ -170,16 +170,16 @@ def train_and_score(root: Path, plan: Plan, size: int, seed: int, work: Path, st
     return {**_score(model, view(test_set), references), "train_seconds": round(seconds, 1)}, model
 
 
-def train_analytic(plan: Plan, work: Path) -> dict:
-    """The analytic check: the same tracker on random textures under rigid motion, scored on held-out
-    clips (delta_avg and the mean pixel error at visible steps after the query)."""
-    cfg = _config(plan.analytic_steps, 0)
+def train_analytic(plan: Plan, work: Path, overrides: tuple[str, ...] = ()) -> dict:
+    """The analytic check: the same tracker (with `overrides`) on random textures under rigid motion,
+    scored on held-out clips (delta_avg and the mean pixel error at visible steps after the query)."""
+    cfg = _config(plan.analytic_steps, 0, overrides)
 
     def clips(count: int, seed: int, twins: bool):
         return RigidTextureDataset(num_samples=count, num_steps=ANALYTIC_STEPS, height=plan.analytic_size,
                                    width=plan.analytic_size, num_tracks=16, seed=seed, twins=twins)
 
-    model, seconds = _fit(cfg, clips(plan.analytic_clips, 0, cfg.data.twins), work / "analytic")
+    model, seconds = _fit(cfg, clips(plan.analytic_clips, 0, cfg.data.twins), work / "-".join(["analytic", *overrides]))
     test_set = clips(plan.test, 1, False)
     return {"train_clips": plan.analytic_clips, "size": plan.analytic_size, "steps": plan.analytic_steps,
             **_score(model, test_set), "mean_error_px": mean_error_px(model, test_set),

@@ -1,24 +1,37 @@
 """`eventkubric bench learning --quick`: generated data (the real pipeline), disjoint training and test
-splits, one trained tracker per size (and the published model once) scored beside both baselines, and
-the curve written as a PNG."""
+splits, one trained tracker per size (and the published model once) scored beside both baselines, on
+held-out samples of another size, on frames beside events, the analytic check, and the curve written as
+a PNG."""
 
 import json
 
 import numpy as np
+import pytest
 import torch
 
 from eventkubric import cli
-from eventkubric.bench.learning import METRICS, QUICK, _dataset, data_root
+from eventkubric.bench.frame_items import FrameItems
+from eventkubric.bench.learning import METRICS, QUICK, _dataset, data_root, transfer_root
+from eventkubric.contract.codecs import read_frames
 from eventkubric.contract.layout import read_split
+from eventkubric.contract.sample_file import open_sample
+from eventkubric.contract.schema import RADIANCE, RGB
 from eventkubric.tracker.evaluate import constant_velocity, zero_motion
 
 
-def test_quick_learning_bench_trains_on_generated_data_and_plots(tmp_path, monkeypatch):
-    root = tmp_path / "data"
-    monkeypatch.setenv("EVENTKUBRIC_LEARNING_DATA", str(root))
-    out = tmp_path / "learning.json"
-    assert cli.main(["bench", "learning", "--quick", "--json", "--out", str(out)]) == 0
-    result = json.loads(out.read_text())
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    """The quick bench, run once: its data folder, its JSON file and its result."""
+    work = tmp_path_factory.mktemp("learning")
+    root, out = work / "data", work / "learning.json"
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("EVENTKUBRIC_LEARNING_DATA", str(root))
+        assert cli.main(["bench", "learning", "--quick", "--json", "--out", str(out)]) == 0
+    return root, out, json.loads(out.read_text())
+
+
+def test_quick_learning_bench_trains_on_generated_data_and_plots(quick_run):
+    root, out, result = quick_run
     assert out.with_suffix(".png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert len(list((root / "samples").glob("sample_*.h5"))) == QUICK.test + max(QUICK.sizes)
     test = {i for i, _ in read_split(root, "learning_test")}
@@ -38,11 +51,37 @@ def test_quick_learning_bench_trains_on_generated_data_and_plots(tmp_path, monke
     assert all(0 <= result["references"]["image_lucas_kanade"][name] <= 1 for name in METRICS)
     etap = result["etap"]  # the published model, trained at a small size and scored like the others
     assert etap["train_samples"] == QUICK.etap_size and all(0 <= etap[name] <= 1 for name in METRICS)
-    control = result["control"]  # the positive control: moving spots, scored beside its own baselines
-    assert (control["train_clips"], control["steps"]) == (QUICK.control_clips, QUICK.control_steps)
-    assert set(control["baselines"]) == {"zero_motion", "constant_velocity"}
-    assert all(0 <= control["model"][name] <= 1 for name in METRICS)
-    assert control["baselines"]["zero_motion"] != result["baselines"]["zero_motion"]  # not the generated test set
+    transfer = result["transfer"]  # the largest set's runs on samples rendered at another size
+    other = transfer_root(root, QUICK.transfer_size)
+    with open_sample(next((other / "samples").glob("sample_*.h5"))) as h5:
+        assert h5[RGB.key].shape[1:3] == (QUICK.transfer_size, QUICK.transfer_size)
+    assert len(transfer["per_seed"]) == len(QUICK.seeds) and set(transfer["references"]) == {"image_lucas_kanade"}
+    assert transfer["baselines"]["zero_motion"] != result["baselines"]["zero_motion"]  # another test set
+    frames = result["frames_vs_events"]  # the same tracker on the rendered frames of the same samples
+    assert frames["train_samples"] == QUICK.frames_size
+    assert frames["events"]["per_seed"] == next(c for c in result["curve"]
+                                                 if c["train_samples"] == QUICK.frames_size)["per_seed"]
+    assert all(0 <= frames["frames"][name]["mean"] <= 1 for name in METRICS)
+    analytic = result["analytic"]  # the analytic check: rigid textures, scored beside its own baselines
+    assert (analytic["train_clips"], analytic["steps"]) == (QUICK.analytic_clips, QUICK.analytic_steps)
+    assert analytic["zero_motion_mean_error_px"] > 0 and analytic["mean_error_px"] > 0
+
+
+def test_frame_items_hold_each_steps_log_frame_and_the_twin_mirrors_it(quick_run):
+    """The frames-vs-events comparison's items: step s holds the log luminance of the item's frame s in
+    every channel, and the twin's step j that of frame time_index[j], turned as the loader turns events."""
+    root = quick_run[0]
+    dataset = _dataset(root, "learning_test", QUICK, 0, True)
+    item = FrameItems(dataset)[0]
+    path = dict(dataset.entries)[int(item["index"])]
+    with open_sample(path) as h5:
+        radiance = read_frames(h5[RADIANCE.key], item["frames"].numpy())
+    grey = np.log(radiance.astype(np.float64) @ [0.2126, 0.7152, 0.0722] + 1e-3)
+    expected = (grey - grey.mean()) / grey.std()
+    stack = item["representations"].numpy()
+    assert np.allclose(stack, expected[:, None], atol=1e-3)
+    twin = np.rot90(stack[item["twin_time_index"].numpy()], int(item["twin_rotation"]), axes=(-2, -1))
+    assert np.array_equal(item["twin_representations"].numpy(), twin)
 
 
 def test_constant_velocity_extrapolates_the_first_two_steps_from_the_query():
