@@ -6,7 +6,7 @@ with their own textures moving on parabolic paths, nearer discs occluding farthe
 stack at step t is the intensity change over the last 2^-c of a step, I(tau_t) - I(tau_t - 2^-c), i.e.
 what an event camera integrates over nested windows. The time-inverted, rotated twin is rendered from the
 same function at mirrored times and rotated pixels, so it is exact rather than approximated.
-`MovingSpotsDataset` renders Gaussian spots instead, an easy positive control for training.
+`RigidTextureDataset` renders a random texture under rigid motion instead: the tracker's analytic check.
 """
 
 from __future__ import annotations
@@ -107,36 +107,6 @@ class BlobScene:
         return np.concatenate(points, axis=1)[:, :num_tracks], np.concatenate(visible, axis=1)[:, :num_tracks]
 
 
-class SpotScene:
-    """Bright Gaussian spots moving at constant velocity on black, tracked at their centres (to 1 px).
-
-    Motion any tracker should learn quickly: each spot is unambiguous at every step. `bench learning` trains
-    on it as a positive control, telling a training path that cannot learn from data that is hard to learn.
-    """
-
-    sigma = 2.0  # px
-
-    def __init__(self, rng: np.random.Generator, width: int, height: int, num_spots: int) -> None:
-        self.width, self.height = width, height
-        self.start = rng.uniform(0.2, 0.8, (num_spots, 2)) * np.array([width, height])
-        self.velocity = rng.uniform(-2.5, 2.5, (num_spots, 2))
-
-    def intensity(self, xy: np.ndarray, tau: float) -> np.ndarray:
-        """I at pixel positions xy [..., 2] and time tau (in steps): the brightest spot at each pixel."""
-        centres = self.start + self.velocity * tau
-        squared = ((xy[..., None, :] - centres) ** 2).sum(-1)
-        return np.exp(-squared / (2 * self.sigma ** 2)).max(-1)
-
-    def tracks(self, rng: np.random.Generator, num_tracks: int, num_steps: int):
-        """[T, N, 2] positions and [T, N] visibility (inside the image); track k follows spot k mod S."""
-        spot = np.arange(num_tracks) % len(self.start)
-        offset = rng.uniform(-1.0, 1.0, (num_tracks, 2))
-        tau = np.arange(num_steps, dtype=np.float64)[:, None, None]
-        xy = self.start[spot] + offset + self.velocity[spot] * tau
-        visible = ((xy >= 0) & (xy <= np.array([self.width - 1, self.height - 1]))).all(-1)
-        return xy, visible
-
-
 class RigidTextureScene:
     """A band-limited random texture under one rigid motion (rotation about a centre plus translation).
 
@@ -184,7 +154,7 @@ class RigidTextureScene:
         return xy, visible
 
 
-def render_stack(scene: BlobScene | SpotScene | RigidTextureScene, num_steps: int, channels: int, k: int = 0, inverted: bool = False,
+def render_stack(scene: BlobScene | RigidTextureScene, num_steps: int, channels: int, k: int = 0, inverted: bool = False,
                  scale: float = 1.0) -> np.ndarray:
     """[T, C, H', W'] stacks of the scene, or of its time-inverted twin rotated by k quarter turns."""
     w, h = (scene.width, scene.height) if k % 2 == 0 else (scene.height, scene.width)
@@ -231,7 +201,7 @@ class MovingBlobsDataset(Dataset):
             self._cache[index] = self._render(index)
         return self._cache[index]
 
-    def scene(self, index: int) -> tuple[BlobScene | SpotScene, np.ndarray, np.ndarray, np.random.Generator]:
+    def scene(self, index: int) -> tuple[BlobScene | RigidTextureScene, np.ndarray, np.ndarray, np.random.Generator]:
         """The scene of item `index` with its tracks [T, N, 2] and visibility [T, N]."""
         rng = stage_rng(self.seed, index, "tracker-synthetic")
         scene = self.scene_type(rng, self.width, self.height, self.num_blobs)
@@ -264,12 +234,6 @@ def _item(representations, tracks, visible, queries) -> dict:
             "visibility": torch.from_numpy(np.ascontiguousarray(visible, dtype=np.float32)),
             "queries": torch.from_numpy(np.ascontiguousarray(queries, dtype=np.float32)),
             "track_mask": torch.ones(tracks.shape[1], dtype=torch.float32)}
-
-
-class MovingSpotsDataset(MovingBlobsDataset):
-    """`MovingBlobsDataset` items of `SpotScene`s (num_blobs spots): the positive control's data."""
-
-    scene_type = SpotScene
 
 
 class RigidTextureDataset(MovingBlobsDataset):

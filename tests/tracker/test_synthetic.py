@@ -1,13 +1,13 @@
-"""The synthetic moving-blobs and moving-spots items: tracks follow the content, twins are exact time inversions."""
+"""The synthetic moving-blobs and rigid-texture items: tracks follow the content, twins are exact time inversions."""
 
 import numpy as np
 import pytest
 import torch
 
 from eventkubric.tracker.feature_sampling import sample_features
-from eventkubric.tracker.synthetic import MovingBlobsDataset, MovingSpotsDataset, rotate_points
+from eventkubric.tracker.synthetic import MovingBlobsDataset, RigidTextureDataset, rotate_points
 
-KINDS = [MovingBlobsDataset, MovingSpotsDataset]
+KINDS = [MovingBlobsDataset, RigidTextureDataset]
 
 
 def test_items_follow_the_loader_contract():
@@ -62,10 +62,16 @@ def test_rotate_points_four_quarter_turns_is_identity():
     assert np.allclose(rotate_points(rotate_points(xy, 1, 31, 17), 3, 17, 31), xy)
 
 
-def test_spot_tracks_sit_on_their_spots():
-    """Each track stays within its 1 px offset of a spot's brightness peak: the image is bright there."""
-    ds = MovingSpotsDataset(num_steps=8, num_tracks=16, num_blobs=4, height=48, width=48, seed=2)
-    scene, tracks, visible, _ = ds.scene(0)
-    values = np.stack([scene.intensity(tracks[t], float(t)) for t in range(8)])
-    assert values[visible].min() > np.exp(-2.0 / (2 * scene.sigma ** 2)) - 1e-9
-    assert np.abs(tracks[-1] - tracks[0]).max() > 3.0
+def test_rigid_textures_move_rigidly_from_sub_pixel_to_several_pixel_steps():
+    """Every point of a clip keeps its distances to the others (rotation plus translation), and over the
+    clips the per-step motion spans sub-pixel to several pixels, with rotations among them."""
+    ds = RigidTextureDataset(num_samples=64, num_steps=8, num_tracks=12, height=48, width=48, seed=0)
+    speeds, spins = [], []
+    for i in range(len(ds)):
+        scene, tracks, _, _ = ds.scene(i)
+        gaps = np.linalg.norm(tracks[:, :, None] - tracks[:, None], axis=-1)
+        assert np.allclose(gaps, gaps[0], atol=1e-9)
+        speeds.append(np.linalg.norm(np.diff(tracks, axis=0), axis=-1).mean())
+        spins.append(abs(np.rad2deg(scene.spin)))
+    assert min(speeds) < 1.0 and max(speeds) > 2.5
+    assert max(spins) > 2.0 and min(spins) < 0.5
