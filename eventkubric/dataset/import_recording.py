@@ -11,7 +11,6 @@ sample file; any other OUT is a dataset folder, where the recording becomes the 
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import re
 from pathlib import Path
@@ -30,6 +29,7 @@ from eventkubric.contract.schema import ATTR, FORMAT_VERSION, RECORDING
 from eventkubric.dataset.import_formats import READERS, Recording, read_recording
 from eventkubric.dataset.pack import write_json_atomic, write_text_atomic
 from eventkubric.errors import InputError
+from eventkubric.upsample.weights import sha256_of  # the one file digest
 
 
 def contract_order(events: np.ndarray, width: int) -> np.ndarray:
@@ -44,14 +44,6 @@ def ms_index(t: np.ndarray) -> np.ndarray:
     return np.searchsorted(t, np.arange(last_ms + 1, dtype=np.int64) * 1000, side="left")
 
 
-def sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 def write_recording(recording: Recording, source: Path, target: Path, index: int = 0) -> dict[str, Any]:
     """Write the events-only sample at `target` (atomically); returns what its `source` attr says."""
     events = recording.events
@@ -62,7 +54,7 @@ def write_recording(recording: Recording, source: Path, target: Path, index: int
     events["t"] -= origin
     reordered = int(np.count_nonzero(np.diff(events["t"]) < 0))
     events = contract_order(events, recording.width)
-    info = {"file": source.name, "sha256": sha256(source), "format": recording.format, "reader": recording.reader,
+    info = {"file": source.name, "sha256": sha256_of(source), "format": recording.format, "reader": recording.reader,
             "header": recording.header, "sensor_size": [recording.width, recording.height],
             "sensor_size_from": recording.size_from, "num_events": len(events),
             "time_steps_back": reordered, "duration_us": int(events["t"][-1])}
