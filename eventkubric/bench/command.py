@@ -36,6 +36,7 @@ STAGES = {
     "storage": "eventkubric.bench.storage",
     "sensor": "eventkubric.bench.sensor",
 }
+DRAWS_MODULE = "eventkubric.bench.paper_draws"  # `bench paper --samples N`
 GPU_OPTIONS = ("device", "keyframes", "make_keyframes", "only")
 FIDELITY_OPTIONS = ("size", "scenes", "variants")
 
@@ -48,6 +49,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         "stage that plots, the figure beside it as .png)")
     parser.add_argument("--frames", type=int, default=None, metavar="N",
                         help="bench paper only: a clip of N frames, projected to the full sample")
+    parser.add_argument("--samples", type=int, default=None, metavar="N",
+                        help="bench paper only: the first N of its listed draws of the preset, each on its "
+                             "first --frames frames (default 2) against a 256-sample render (docs/pipeline.md)")
     fidelity = parser.add_argument_group("bench fidelity only (docs/upsample.md, \"Event fidelity\")")
     fidelity.add_argument("--size", type=int, default=None, metavar="PX",
                           help="render the scenes at PX x PX (default 64) with the samples per pixel that keep "
@@ -73,8 +77,9 @@ def _run_stage(module, args: argparse.Namespace) -> tuple[dict, int]:
     given = [f"--{name.replace('_', '-')}" for name in GPU_OPTIONS if getattr(args, name) is not None]
     if given and args.stage != "gpu":
         raise InputError(f"{', '.join(given)} apply to 'eventkubric bench gpu' only")
-    if args.frames is not None and args.stage != "paper":
-        raise InputError("--frames applies to 'eventkubric bench paper' only")
+    for name in ("frames", "samples"):
+        if getattr(args, name) is not None and args.stage != "paper":
+            raise InputError(f"--{name} applies to 'eventkubric bench paper' only")
     if (args.real is not None) != (args.stage == "sensor"):
         raise InputError("'eventkubric bench sensor' needs --real FILE, and --real applies to it only")
     given = [f"--{name}" for name in FIDELITY_OPTIONS if getattr(args, name) is not None]
@@ -85,6 +90,8 @@ def _run_stage(module, args: argparse.Namespace) -> tuple[dict, int]:
     if args.stage == "fidelity":
         return module.run_benchmark(quick=args.quick, size=args.size, scenes=args.scenes,
                                     variants=args.variants), 0
+    if args.stage == "paper" and args.samples is not None:
+        return importlib.import_module(DRAWS_MODULE).run_benchmark(args.samples, args.frames, args.quick), 0
     if args.stage == "paper":
         return module.run_benchmark(quick=args.quick, frames=args.frames), 0
     if args.stage == "sensor":

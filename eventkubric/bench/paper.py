@@ -81,23 +81,26 @@ def simulate_first_frames(cfg: Config, key: SampleKey, frames: int,
     return simulated, clip
 
 
-def make_clip(folder: Path, frames: int) -> dict:
-    """The paper sample's first `frames` frames through the rest of the chain, in this process set up as
-    a gen worker is."""
+def make_clip(folder: Path, frames: int, key: SampleKey = SampleKey(SEED, 0), cfg: Config | None = None) -> dict:
+    """Sample `key`'s first `frames` frames (the paper sample's by default) through the rest of the chain,
+    in this process set up as a gen worker is; leaves `folder`/work.h5 and `folder`/packed.h5."""
     apply_worker_environment(len(os.sched_getaffinity(0)))
-    cfg = load_config(PRESET)
-    cfg.dataset.seed = SEED
-    key, clock = SampleKey(SEED, 0), StageClock()
+    cfg = copy.deepcopy(load_config(PRESET) if cfg is None else cfg)
+    cfg.dataset.seed = key.seed
+    clock = StageClock()
     cpu_before, start = _usage(resource.RUSAGE_SELF)[0], time.perf_counter()
     simulated, cfg = simulate_first_frames(cfg, key, frames, clock)
     packed = folder / "packed.h5"
     with h5py.File(folder / "work.h5", "w") as h5:
         attrs = sample_attrs(key, cfg, 0, "train", json.dumps(cfg.to_dict(), sort_keys=True))
-        run_chain([Render(h5), *tracks_to_pack(h5, packed, attrs, clock=clock)], simulated, cfg, key, clock)
+        render = Render(h5)
+        run_chain([render, *tracks_to_pack(h5, packed, attrs, clock=clock)], simulated, cfg, key, clock)
     cpu, peak = _usage(resource.RUSAGE_SELF)
     return {"wall_s": round(time.perf_counter() - start, 1), "cpu_s": round(cpu - cpu_before, 1),
             "peak_memory_bytes": peak, "stage_wall_s": {k: round(v, 3) for k, v in clock.timings.items()},
-            "stage_cpu_s": {k: round(v, 3) for k, v in clock.cpu.items()}, **_stored(packed)}
+            "stage_cpu_s": {k: round(v, 3) for k, v in clock.cpu.items()},
+            "render_steady_cpu_s_per_frame": round(render.timings["steady_cpu_s_per_frame"], 3),
+            **_stored(packed)}
 
 
 def project(measured: dict, frames: int, full: int) -> dict:

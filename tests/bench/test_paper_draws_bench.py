@@ -1,0 +1,47 @@
+"""`eventkubric bench paper --samples N`: one real draw at a tiny size through the whole chain and its
+pure reference, the summary's statistics, and the option's scope."""
+
+from __future__ import annotations
+
+import pytest
+
+from eventkubric.bench.paper_draws import DRAWS, run_distribution, summarise
+from eventkubric.cli import main
+
+TINY = ("render.width=32", "render.height=32", "render.samples=4", "render.adaptive_threshold=0",
+        "render.adaptive_min_samples=0", "tracks.num_tracks=64")
+
+
+def test_a_draw_is_measured_through_the_chain_against_its_pure_render():
+    result = run_distribution(1, frames=2, overrides=TINY, reference_samples=8)
+    (draw,) = result["draws"]
+    assert (draw["seed"], draw["index"]) == (DRAWS[0].seed, DRAWS[0].index)
+    assert draw["render_cpu_s_per_frame"] > 0 and draw["projected_cpu_s"] > draw["render_cpu_s_per_frame"] * 95
+    assert draw["projected_wall_min_2_cores"] == round(draw["projected_cpu_s"] / 2 / 60, 1)
+    assert 10 < draw["psnr_db"] < 60 and 0.5 < draw["floor_brightness_ratio"] < 1.5
+    stored = draw["stored_bytes_per_frame"]
+    assert stored["frames/radiance"] > 0 and stored["tracks/points"] > 0 and stored["events_bytes_per_event"] > 0
+    assert result["summary"]["psnr_db"]["median"] == draw["psnr_db"]
+    assert "PROJECTIONS" in result["note"]
+
+
+def test_the_summary_has_median_p90_and_the_worst_draw():
+    draws = [{"render_cpu_s_per_frame": float(k), "projected_wall_min_2_cores": 10.0 * k, "psnr_db": 38.0 + k,
+              "events_per_interval": 100 * k, "projected_sample_mb": 50.0 + k, "floor_brightness_ratio": 1 - k / 100,
+              "stored_bytes_per_frame": {"frames/rgb": 10.0 * k}, "within_bounds": k > 2} for k in range(1, 11)]
+    out = summarise(draws)
+    assert out["render_cpu_s_per_frame"] == {"median": 5.5, "p90": 9.1}
+    assert out["psnr_db"]["min"] == 39.0 and out["floor_brightness_bias_max"] == 0.1
+    assert out["stored_bytes_per_frame_median"] == {"frames/rgb": 55.0}
+    assert out["all_within_bounds"] is False
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["bench", "render", "--samples", "2"], "--samples applies to 'eventkubric bench paper' only"),
+    (["bench", "paper", "--samples", "0"], f"--samples must be in 1..{len(DRAWS)}"),
+    (["bench", "paper", "--samples", "2", "--frames", "1"], "--frames must be in 2..96"),
+])
+def test_bad_samples_or_frames_exit_2_with_one_line(capfd, argv, message):
+    assert main(argv) == 2
+    err = capfd.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
