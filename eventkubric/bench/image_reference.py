@@ -15,6 +15,7 @@ import cv2
 import numpy as np
 import torch
 
+from eventkubric.contract.codecs import read_frames
 from eventkubric.contract.sample_file import open_sample
 from eventkubric.contract.schema import RGB
 from eventkubric.errors import ConfigError, SampleError
@@ -57,7 +58,7 @@ def _gray_frames(path, frames: np.ndarray) -> np.ndarray:
         if RGB.key not in h5:
             raise SampleError(f"{path}: has no {RGB.key}, which the image reference reads; generate with a "
                               f"profile that keeps the rgb frames")
-        rgb = h5[RGB.key][frames]  # an item's frames increase, as h5py's selection needs
+        rgb = read_frames(h5[RGB.key], frames)  # an item's frames increase, as h5py's selection needs
     return np.stack([cv2.cvtColor(image, cv2.COLOR_RGB2GRAY) for image in rgb])
 
 

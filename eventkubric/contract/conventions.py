@@ -23,3 +23,8 @@ def srgb_encode(linear: np.ndarray) -> np.ndarray:
     """The sRGB transfer curve on linear radiance clipped to [0, 1]; float in [0, 1]."""
     c = np.clip(linear, 0.0, 1.0)
     return np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1.0 / 2.4) - 0.055)
+
+
+def srgb8(linear: np.ndarray) -> np.ndarray:
+    """`frames/rgb` from linear radiance: the sRGB curve in 8 bits (round half to even)."""
+    return np.round(srgb_encode(linear) * 255.0).astype(np.uint8)

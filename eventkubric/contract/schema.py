@@ -14,8 +14,10 @@ from typing import Any
 import h5py
 import numpy as np
 
-FORMAT_VERSION = 2  # 2: annotations quantised (ENCODINGS), events in millisecond blocks (EVENT_BLOCK_FIELDS)
-READABLE_VERSIONS = (1, 2)  # every reader decodes both; gen writes FORMAT_VERSION
+# 2: annotations quantised (ENCODINGS), events in millisecond blocks (EVENT_BLOCK_FIELDS); 3: annotations
+# stored as differences to their left neighbour, rgb derived from radiance where both are kept (RGB_DERIVED)
+FORMAT_VERSION = 3
+READABLE_VERSIONS = (1, 2, 3)  # every reader decodes each; gen writes FORMAT_VERSION
 
 EVENTS, FRAMES, TRACKS, CAMERA, OBJECTS = GROUPS = ("events", "frames", "tracks", "camera", "objects")
 
@@ -116,7 +118,12 @@ class Encoding:
     """How format 2 stores a frames/* annotation: `codec` into `dtype`, decoded as value = stored * scale.
 
     "linear": round(value / scale) as an integer, max absolute error scale/2 (in the field's units);
-    "float16": a cast, max relative error 2**-11. `bitshuffle`: Blosc's bit shuffle instead of the byte
+    "float16": a cast, max relative error 2**-11; "integer": the value itself (lossless);
+    "srgb_of_radiance" (rgb only): nothing stored, the sRGB curve of the decoded radiance beside it.
+    `predictor` "left": each pixel stored as the difference of its integer (for float16: its bits, in an
+    order-preserving map) to its left neighbour's, modulo the integer's range: lossless, and edges aside
+    mostly near zero, which zstd stores in few bits. The `encoding` attr names both ("float16+left"), so
+    a reader that knows only the codec refuses it. `bitshuffle`: Blosc's bit shuffle instead of the byte
     shuffle. Chosen by measurement (docs/data.md, "Storage")."""
 
     codec: str
@@ -125,14 +132,34 @@ class Encoding:
     max_error: float = 0.0
     error_units: str = ""
     bitshuffle: bool = False
+    predictor: str = ""
+
+    @property
+    def name(self) -> str:
+        """The `encoding` attr: the codec, and the predictor after a '+'."""
+        return f"{self.codec}+{self.predictor}" if self.predictor else self.codec
 
 
 FLOW_STEP_PX = 1 / 64  # max error 1/128 px; bit-shuffled int32 (range +-33 Mpx) is as small as int16
-ENCODINGS: dict[str, Encoding] = {
-    DEPTH.key: Encoding("float16", "f2", max_error=2.0 ** -11, error_units="relative"),
-    FORWARD_FLOW.key: Encoding("linear", "i4", FLOW_STEP_PX, FLOW_STEP_PX / 2, "px", bitshuffle=True),
-    BACKWARD_FLOW.key: Encoding("linear", "i4", FLOW_STEP_PX, FLOW_STEP_PX / 2, "px", bitshuffle=True),
+_FLOAT16 = {"max_error": 2.0 ** -11, "error_units": "relative"}
+_FLOW = {"scale": FLOW_STEP_PX, "max_error": FLOW_STEP_PX / 2, "error_units": "px"}
+ENCODINGS_V2: dict[str, Encoding] = {
+    DEPTH.key: Encoding("float16", "f2", **_FLOAT16),
+    FORWARD_FLOW.key: Encoding("linear", "i4", **_FLOW, bitshuffle=True),
+    BACKWARD_FLOW.key: Encoding("linear", "i4", **_FLOW, bitshuffle=True),
 }
+ENCODINGS: dict[str, Encoding] = {  # format 3
+    DEPTH.key: Encoding("float16", "u2", **_FLOAT16, predictor="left"),
+    NORMALS.key: Encoding("float16", "u2", **_FLOAT16, predictor="left"),
+    OBJECT_COORDINATES.key: Encoding("float16", "u2", **_FLOAT16, predictor="left"),
+    FORWARD_FLOW.key: Encoding("linear", "i4", **_FLOW, predictor="left"),
+    BACKWARD_FLOW.key: Encoding("linear", "i4", **_FLOW, predictor="left"),
+    RGB.key: Encoding("integer", "u1", predictor="left"),  # where radiance is not kept: RGB_DERIVED beside it
+}
+# rgb where radiance is kept (format 3): an empty dataset (no chunk stored) whose frames are the sRGB curve of
+# the stored radiance, as the render makes them (render.passes.beauty_frame: from the float16 radiance).
+RGB_DERIVED = Encoding("srgb_of_radiance", "u1", max_error=1.0, error_units="sRGB level")
+ENCODINGS_BY_VERSION = {2: ENCODINGS_V2, 3: ENCODINGS}
 ENCODING_ATTRS = ("encoding", "scale", "offset", "max_error", "error_units")  # attrs of an encoded dataset
 
 RECORDING = "recording"  # attr `kind` of a sample imported from a real camera: events only (RECORDING_ATTRS)
@@ -186,7 +213,8 @@ def stored_fields(version: int) -> dict[str, Field]:
     """The datasets a file of format `version` holds, with their stored dtypes (FIELDS is the decoded view)."""
     if version == 1:
         return FIELDS
-    fields = {key: replace(f, dtype=ENCODINGS[key].dtype) if key in ENCODINGS else f
+    encodings = ENCODINGS_BY_VERSION[version]
+    fields = {key: replace(f, dtype=encodings[key].dtype) if key in encodings else f
               for key, f in FIELDS.items() if f not in EVENT_FIELDS}
     return {**fields, **{f.key: f for f in EVENT_BLOCK_FIELDS}}
 

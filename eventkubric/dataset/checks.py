@@ -19,7 +19,8 @@ from eventkubric.contract.event_codec import ENCODING
 from eventkubric.contract.event_window import EventWindow
 from eventkubric.contract.recording import frame_times, is_recording
 from eventkubric.contract.sample_file import open_sample
-from eventkubric.contract.schema import (ANNOTATIONS, ATTR, ATTRS, CAMERA_K, CAMERA_POSES, DEPTH, ENCODINGS, EVENTS,
+from eventkubric.contract.schema import (ANNOTATIONS, ATTR, ATTRS, CAMERA_K, CAMERA_POSES, DEPTH, ENCODINGS_BY_VERSION,
+                                         EVENTS, RADIANCE, RGB_DERIVED, Encoding,
                                          EVENTS_WIDTH_ATTR, FRAME_PASSES, FRAME_TIMESTAMPS, GROUPS, MS_TO_IDX,
                                          OBJECT_IS_DYNAMIC, OBJECT_POSES, READABLE_VERSIONS, RECORDING_ATTRS, RGB,
                                          SEGMENTATION,
@@ -85,11 +86,12 @@ def _check_structure(h5: h5py.File, report: SampleReport) -> dict[str, int]:
         problem = shape_problem(data.shape, spec.shape, sizes)
         if problem:
             report.problems.append(f"'{key}' {problem}")
-        if version > 1 and key in ENCODINGS:
-            written = {name: data.attrs.get(name) for name in encoding_attrs(ENCODINGS[key])}
-            if written != encoding_attrs(ENCODINGS[key]):
+        allowed = [encoding_attrs(e) for e in _encodings(h5, version, key)]
+        if allowed:
+            written = {name: data.attrs.get(name) for name in allowed[0]}
+            if written not in allowed:
                 report.problems.append(f"'{key}' encoding attrs {written}, the contract says "
-                                       f"{encoding_attrs(ENCODINGS[key])}")
+                                       f"{' or '.join(map(str, allowed))}")
     if version > 1 and EVENTS in h5:
         events = h5[EVENTS].attrs
         if encoding_of(h5[EVENTS]) != ENCODING or events.get(EVENTS_WIDTH_ATTR) != sizes.get("W"):
@@ -100,6 +102,16 @@ def _check_structure(h5: h5py.File, report: SampleReport) -> dict[str, int]:
     if unknown:
         report.problems.append(f"datasets {unknown} are not in the contract (eventkubric.contract.schema)")
     return sizes
+
+
+def _encodings(h5: h5py.File, version: int, key: str) -> list[Encoding]:
+    """The encodings a dataset of a format `version` file may have: its schema encoding, and for rgb beside
+    radiance in format 3 also the derived one."""
+    encodings = ENCODINGS_BY_VERSION.get(version, {})
+    allowed = [encodings[key]] if key in encodings else []
+    if version >= 3 and key == RGB.key and RADIANCE.key in h5:
+        allowed.append(RGB_DERIVED)
+    return allowed
 
 
 def dataset_keys(h5: h5py.File) -> list[str]:

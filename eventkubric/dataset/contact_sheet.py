@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 
 from eventkubric.atomic import atomic_path
+from eventkubric.contract.codecs import read_frames
 from eventkubric.contract.event_window import EventWindow
 from eventkubric.contract.sample_file import open_sample
 from eventkubric.contract.recording import frame_times
@@ -33,7 +34,7 @@ def _cell(path: Path, scale: int) -> np.ndarray:
         last = min(TRACK_FRAMES, len(stamps) - 1)
         events = event_image(EventWindow(h5), int(stamps[0]), int(stamps[1]), height, width)
         points, visible = some_tracks(h5, TRACKS, len(stamps))
-        rgb = h5[RGB.key][0] if RGB.key in h5 else np.zeros_like(events)  # a recording has no frames
+        rgb = read_frames(h5[RGB.key], 0) if RGB.key in h5 else np.zeros_like(events)  # a recording has no frames
     upscale = lambda image: np.ascontiguousarray(np.repeat(np.repeat(image, scale, 0), scale, 1))  # noqa: E731
     events = upscale(events)
     draw_tracks(events, points, visible, last, scale, last, track_colours(len(points)))

@@ -50,7 +50,7 @@ def write_frames(h5: h5py.File, folder: Path) -> None:
         rgba = out.create_dataset("rgba", shape=(count, height, width, 4), dtype=np.uint8,
                                   chunks=(1, height, width, 4))
         for k in range(count):
-            rgb = frames[RGB.name][k]
+            rgb = read_frames(frames[RGB.name], k)
             rgba[k] = np.concatenate([rgb[..., ::-1], np.full((height, width, 1), 255, np.uint8)], axis=-1)
         out.create_dataset("subsample_indices", data=np.arange(count, dtype=np.int64))
         for ours, theirs in ANNOTATION_NAMES.items():

@@ -12,14 +12,17 @@ from pathlib import Path
 from typing import Any, Iterable
 
 import h5py
+import numpy as np
 
 from eventkubric.atomic import atomic_path
 from eventkubric.contract import h5io
 from eventkubric.contract.codecs import encode, encoding_attrs, read_frames
+from eventkubric.contract.conventions import srgb8
 from eventkubric.contract.event_codec import write_block_events
 from eventkubric.contract.event_window import EventWindow
 from eventkubric.contract.layout import sample_path
-from eventkubric.contract.schema import ATTR, ENCODINGS, EVENT_NOISE, EVENTS, FORMAT_VERSION
+from eventkubric.contract.schema import (ATTR, ENCODINGS, EVENT_NOISE, EVENTS, FORMAT_VERSION, RADIANCE, RGB,
+                                         RGB_DERIVED)
 
 
 def write_text_atomic(path: str | Path, text: str) -> None:
@@ -47,9 +50,9 @@ def stored_bytes(h5: h5py.File) -> dict[str, int]:
 
 def pack(work: h5py.File, target: str | Path, drop: Iterable[str], attrs: dict[str, Any],
          level: int = 5) -> None:
-    """Copy every dataset of `work` except `drop` into a fresh file at `target` in format 2: the annotations
-    that the schema encodes (ENCODINGS) and the events are re-encoded at compression `level`, the rest
-    copied as raw chunks.
+    """Copy every dataset of `work` except `drop` into a fresh file at `target` in format 3: the annotations
+    that the schema encodes (ENCODINGS) and the events are re-encoded at compression `level`, rgb is
+    derived from radiance where radiance is kept (nothing stored twice), the rest copied as raw chunks.
 
     Copying, rather than deleting inside the work file, is what returns the dropped space: HDF5 does not
     shrink a file when datasets are unlinked.
@@ -72,11 +75,16 @@ def pack(work: h5py.File, target: str | Path, drop: Iterable[str], attrs: dict[s
             dest = out.require_group(group_name)
             for key, value in group.attrs.items():
                 dest.attrs[key] = value
+            derive_rgb = RADIANCE.key not in dropped and rgb_of_radiance(group)
             for name in group:
                 key = f"{group_name}/{name}"
-                if key in ENCODINGS and key not in dropped:
+                if key in dropped:
+                    continue
+                if key == RGB.key and derive_rgb:
+                    derived_rgb(group[name], dest)
+                elif key in ENCODINGS:
                     encode_frames(group[name], dest, level)
-                elif key not in dropped:
+                else:
                     work.copy(group[name], dest, name=name)
         for key, value in attrs.items():
             out.attrs[key] = value
@@ -93,7 +101,26 @@ def encode_frames(source: h5py.Dataset, dest: h5py.Group, level: int) -> h5py.Da
                                  **h5io.compression(level, encoding.bitshuffle))
     target.attrs.update(encoding_attrs(encoding))
     for k in range(source.shape[0]):
-        target[k] = encode(key, read_frames(source, k))
+        target[k] = encode(key, read_frames(source, slice(k, k + 1)))[0]
+    return target
+
+
+def rgb_of_radiance(frames: h5py.Group) -> bool:
+    """True when every rgb frame is the sRGB curve of the radiance frame beside it, as the render makes
+    them: then rgb need not be stored (a sample rendered before that, or a hand-made one, keeps its own)."""
+    if RGB.name not in frames or RADIANCE.name not in frames:
+        return False
+    rgb, radiance = frames[RGB.name], frames[RADIANCE.name]
+    return all(np.array_equal(read_frames(rgb, k), srgb8(read_frames(radiance, k).astype(np.float32)))
+               for k in range(rgb.shape[0]))
+
+
+def derived_rgb(source: h5py.Dataset, dest: h5py.Group) -> h5py.Dataset:
+    """`frames/rgb` as an empty dataset (no chunk is ever written, so it stores nothing) that readers
+    fill from the radiance beside it (contract.codecs.read_frames)."""
+    target = dest.create_dataset(RGB.name, shape=source.shape, dtype=RGB_DERIVED.dtype,
+                                 chunks=(1, *source.shape[1:]))
+    target.attrs.update(encoding_attrs(RGB_DERIVED))
     return target
 
 

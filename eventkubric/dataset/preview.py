@@ -15,6 +15,7 @@ import cv2
 import h5py
 import numpy as np
 
+from eventkubric.contract.codecs import read_frames
 from eventkubric.contract.event_window import EventWindow
 from eventkubric.contract.recording import frame_times
 from eventkubric.contract.sample_file import open_sample
@@ -96,7 +97,7 @@ def preview_frames(h5: h5py.File, scale: int, tail: int, max_tracks: int,
         events = tracked_frame(window, (start, int(stamps[k])), (height, width), scale, (points, visible, k),
                                tail, colours)
         if with_rgb:
-            rgb = np.repeat(np.repeat(h5[RGB.key][k], scale, 0), scale, 1)
+            rgb = np.repeat(np.repeat(read_frames(h5[RGB.key], k), scale, 0), scale, 1)
             events = np.concatenate([rgb, events], axis=1)
         yield even_sized(events)
 

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import OpenEXR
 
-from eventkubric.contract.conventions import srgb_encode
+from eventkubric.contract.conventions import srgb8
 from eventkubric.errors import RenderError
 from eventkubric.render.materials import OBJECT_COORDS_AOV
 
@@ -52,18 +52,13 @@ def ray_lengths(K: np.ndarray, width: int, height: int) -> np.ndarray:
     return np.sqrt(x * x + y * y + 1.0)
 
 
-def srgb_from_linear(linear: np.ndarray) -> np.ndarray:
-    """8-bit sRGB for viewing: the standard sRGB transfer curve on linear radiance clipped to [0, 1]."""
-    return np.round(srgb_encode(linear) * 255.0).astype(np.uint8)
-
-
 def beauty_frame(path: Path) -> dict[str, np.ndarray]:
-    """`radiance` (f2, linear) and `rgb` (u1, sRGB) from the beauty render."""
+    """`radiance` (f2, linear) and `rgb` (u1, sRGB of that float16 radiance, so that a sample storing
+    radiance can derive its rgb on read exactly: contract.schema.RGB_DERIVED) from the beauty render."""
     channels = read_exr(path)
     _need(channels, ("Combined",), path)
-    radiance = channels["Combined"][..., :3].astype(np.float32)
-    return {"radiance": np.clip(radiance, 0.0, FLOAT16_MAX).astype(np.float16),
-            "rgb": srgb_from_linear(radiance)}
+    radiance = np.clip(channels["Combined"][..., :3].astype(np.float32), 0.0, FLOAT16_MAX).astype(np.float16)
+    return {"radiance": radiance, "rgb": srgb8(radiance.astype(np.float32))}
 
 
 def data_frame(path: Path, rays: np.ndarray) -> dict[str, np.ndarray]:

@@ -28,7 +28,7 @@ def test_every_reader_gives_format_1_results_on_format_2(synthetic_dataset, curr
             assert b.attrs["format_version"] == FORMAT_VERSION and "x" not in b["events"]
             np.testing.assert_array_equal(read_events(b), read_events(a))
             for key, encoding in ENCODINGS.items():
-                assert b[key].dtype == np.dtype(encoding.dtype) and b[key].attrs["encoding"] == encoding.codec
+                assert b[key].dtype == np.dtype(encoding.dtype) and b[key].attrs["encoding"] == encoding.name
                 absolute = encoding.error_units == "px"
                 tolerance = {"atol" if absolute else "rtol": encoding.max_error}
                 np.testing.assert_allclose(read_frames(b[key]), a[key][:], **tolerance)
