@@ -30,8 +30,9 @@ _LINEAR = 1  # enum value of 'LINEAR' in FCurve keyframe interpolation
 # Cycles' physical sky is ~5x brighter than a strength-3 sun: scale it so sky_strength 1 gives sun and
 # sky light of similar weight (mean scene radiance ~0.5, well exposed in sRGB).
 SKY_SCALE = 0.1
-# Importance map of the world light: AUTOMATIC picks 1024^2, whose baking costs ~5 s per scene on 2 CPU
-# cores; the sky is smooth (the sun is a lamp), so 256^2 gives the same image within noise.
+# Importance map of the procedural world light: AUTOMATIC picks 1024^2, whose baking costs ~5 s per scene
+# on 2 CPU cores; the sky is smooth (the sun is a lamp), so 256^2 gives the same image within noise. An
+# HDRI holds its sun in the image: its map has the image's own width (hdri_map_resolution), see there.
 WORLD_MAP_RESOLUTION = 256
 
 
@@ -174,10 +175,22 @@ def _backdrop_object(name: str, vertices, faces, material, collection) -> bpy.ty
     return obj
 
 
-def _world_background(scene: bpy.types.Scene, strength: float) -> tuple:
+def hdri_map_resolution(image: bpy.types.Image) -> int:
+    """The world importance map of an HDRI at the image's own width, one map texel per image texel.
+
+    A coarser map spreads the sun's few bright texels over a larger cell: most light samples aimed at the
+    sun then miss it and the rare ones that hit are very bright. That heavy-tailed noise is what adaptive
+    sampling stops early on and the denoiser flattens: with a 256-wide map the preset rendered seed 4's
+    floor 13 % darker than a 256-sample render, which was itself 5 % darker than one with this map
+    (docs/render.md, "The floor's brightness bias").
+    """
+    return max(WORLD_MAP_RESOLUTION, int(image.size[0]))
+
+
+def _world_background(scene: bpy.types.Scene, strength: float, map_resolution: int = WORLD_MAP_RESOLUTION) -> tuple:
     world = bpy.data.worlds.new("world")
     world.cycles.sampling_method = "MANUAL"
-    world.cycles.sample_map_resolution = WORLD_MAP_RESOLUTION
+    world.cycles.sample_map_resolution = map_resolution
     scene.world = world
     nodes, links = world.node_tree.nodes, world.node_tree.links
     background = next(n for n in nodes if n.bl_idname == "ShaderNodeBackground")
@@ -220,7 +233,7 @@ def add_environment(scene: bpy.types.Scene, env: EnvironmentSpec, collection) ->
     _backdrop_object("floor", np.vstack([[0.0, 0.0, 0.0], rim]),
                      [(0, 1 + s, 1 + (s + 1) % 96) for s in range(96)], floor_material, collection)
     if image is not None:
-        nodes, links, background = _world_background(scene, env.sky_strength)
+        nodes, links, background = _world_background(scene, env.sky_strength, hdri_map_resolution(image))
         texture = nodes.new("ShaderNodeTexEnvironment")
         texture.image = image
         coords = nodes.new("ShaderNodeTexCoord")
