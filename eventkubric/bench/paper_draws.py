@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import copy
 import os
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -112,8 +113,9 @@ def summarise(draws: list[dict]) -> dict:
 
 
 def run_distribution(samples: int, frames: int = FRAMES, overrides: tuple[str, ...] = (),
-                     reference_samples: int = REFERENCE_SAMPLES) -> dict:
-    """The first `samples` draws of DRAWS, `frames` frames each, at the preset (plus `overrides`)."""
+                     reference_samples: int = REFERENCE_SAMPLES, keep: Path | None = None) -> dict:
+    """The first `samples` draws of DRAWS, `frames` frames each, at the preset (plus `overrides`); with
+    `keep`, each draw's packed clip is kept there as seed_S_index_I.h5 (to measure codecs on)."""
     if not 1 <= samples <= len(DRAWS):
         raise InputError(f"--samples must be in 1..{len(DRAWS)} (the listed draws), got {samples}")
     cfg = load_config(PRESET, overrides=list(overrides))
@@ -128,6 +130,9 @@ def run_distribution(samples: int, frames: int = FRAMES, overrides: tuple[str, .
     for key in DRAWS[:samples]:
         with tempfile.TemporaryDirectory(prefix="eventkubric-bench-draws-") as tmp:
             draws.append(measure_draw(cfg, key, frames, Path(tmp), reference_samples))
+            if keep is not None:
+                keep.mkdir(parents=True, exist_ok=True)
+                shutil.move(Path(tmp) / "packed.h5", keep / f"seed_{key.seed}_index_{key.index}.h5")
     result.update(load_average_at_end=round(os.getloadavg()[0], 2), draws=draws, summary=summarise(draws))
     return result
 

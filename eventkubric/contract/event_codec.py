@@ -14,6 +14,7 @@ from __future__ import annotations
 import h5py
 import numpy as np
 
+from eventkubric.contract import h5io
 from eventkubric.contract.conventions import EVENT_DTYPE
 from eventkubric.contract.schema import (ATTR, ENCODING_ATTRS, EVENT_PIXEL_STEP, EVENT_T_IN_MS, EVENTS,
                                          EVENTS_WIDTH_ATTR, MS_TO_IDX)
@@ -22,6 +23,9 @@ from eventkubric.errors import InputError, SampleError
 ENCODING = "ms_blocks"  # the events group's `encoding` attr in format 2
 BLOCK_US = 1000
 CHUNK_EVENTS = 1 << 16  # events per HDF5 chunk: a 1-ms window decompresses about 400 KB of streams
+# zstd level of the streams when compressed at all: Blosc's highest, 6 % smaller than level 5 (measured on a
+# 512² stream of 4.9 M events: 1.69 -> 1.59 bytes/event; 5.6 CPU-s to encode them, decoding as fast)
+COMPRESSION_LEVEL = 9
 
 
 def block_ids(ms_to_idx: np.ndarray, total: int) -> np.ndarray:
@@ -123,7 +127,8 @@ class BlockEvents:
 
 def write_block_events(parent: h5py.Group, events: np.ndarray, ms_to_idx: np.ndarray, width: int,
                        **storage) -> h5py.Group:
-    """Create `parent/events` in format 2 from decoded events; `storage`: h5py dataset options."""
+    """Create `parent/events` in format 2 from decoded events; `storage`: h5py dataset options
+    (`event_storage` gives the sample file's)."""
     group = parent.create_group(EVENTS)
     for name, values in encode_events(events, ms_to_idx, width).items():
         group.create_dataset(name, data=values, chunks=(min(max(len(values), 1), CHUNK_EVENTS),), **storage)
@@ -131,3 +136,8 @@ def write_block_events(parent: h5py.Group, events: np.ndarray, ms_to_idx: np.nda
     group.attrs.update({ENCODING_ATTRS[0]: ENCODING, EVENTS_WIDTH_ATTR: width, ATTR.num_events: len(events)})
     return group
 
+
+
+def event_storage(level: int) -> dict:
+    """h5py options of the event streams in a sample packed at compression `level` (0: uncompressed)."""
+    return h5io.compression(COMPRESSION_LEVEL if level > 0 else 0)

@@ -18,7 +18,7 @@ from eventkubric.atomic import atomic_path
 from eventkubric.contract import h5io
 from eventkubric.contract.codecs import encode, encoding_attrs, read_frames
 from eventkubric.contract.conventions import srgb8
-from eventkubric.contract.event_codec import write_block_events
+from eventkubric.contract.event_codec import event_storage, write_block_events
 from eventkubric.contract.event_window import EventWindow
 from eventkubric.contract.layout import sample_path
 from eventkubric.contract.schema import (ATTR, ENCODINGS, EVENT_NOISE, EVENTS, FORMAT_VERSION, RADIANCE, RGB,
@@ -68,7 +68,7 @@ def pack(work: h5py.File, target: str | Path, drop: Iterable[str], attrs: dict[s
             if group_name == EVENTS:
                 window = EventWindow(group)
                 events = write_block_events(out, window.read(0, len(window)), window.ms_to_idx,
-                                            int(work.attrs[ATTR.width]), **h5io.compression(level))
+                                            int(work.attrs[ATTR.width]), **event_storage(level))
                 if EVENT_NOISE.name in group:  # the blocks keep the decoded order, so the flags still align
                     work.copy(group[EVENT_NOISE.name], events, name=EVENT_NOISE.name)
                 continue
