@@ -1,5 +1,8 @@
-"""Format 2's codecs: events bit-identical through the millisecond blocks (by index and by time, as format
-1 reads them), annotations within their stated error, and refusals that name the problem."""
+"""The sample file's codecs: events bit-identical through the millisecond blocks (by index and by time, as
+format 1 reads them), annotations within their stated error, format 3's left predictor lossless, rgb
+derived from radiance exactly, and refusals that name the problem."""
+
+import re
 
 import h5py
 import numpy as np
@@ -10,7 +13,9 @@ from eventkubric.contract.codecs import encode, encoding_attrs, read_frames
 from eventkubric.contract.conventions import EVENT_DTYPE
 from eventkubric.contract.event_codec import encode_events, write_block_events
 from eventkubric.contract.event_window import EventWindow
-from eventkubric.contract.schema import BACKWARD_FLOW, DEPTH, ENCODINGS, FORWARD_FLOW
+from eventkubric.contract.conventions import srgb8
+from eventkubric.contract.schema import BACKWARD_FLOW, DEPTH, ENCODINGS, FORWARD_FLOW, NORMALS, RADIANCE, RGB
+from eventkubric.dataset.pack import pack
 from eventkubric.errors import InputError, SampleError
 from eventkubric.events import EventWriter
 
@@ -94,3 +99,49 @@ def test_values_an_encoding_cannot_hold_are_refused():
         encode(DEPTH.key, np.array([7e4], np.float32))
     with pytest.raises(InputError, match="beyond the encoding's range"):
         encode(FORWARD_FLOW.key, np.array([4e7], np.float32))
+
+
+def test_left_predictor_round_trips_bit_exact_under_any_selection(tmp_path):
+    rng = np.random.default_rng(3)
+    normals = rng.normal(0, 1, (3, 6, 7, 3)).astype(np.float16)  # both signs, as normals have
+    normals[1, 2, 3] = -0.0
+    with h5py.File(tmp_path / "n.h5", "w") as h5:
+        stored = h5.create_dataset(NORMALS.key, data=encode(NORMALS.key, normals))
+        stored.attrs.update(encoding_attrs(ENCODINGS[NORMALS.key]))
+        assert stored.dtype == np.uint16 and stored.attrs["encoding"] == "float16+left"
+        for selection in ((), 1, (slice(0, 2), 2, slice(1, 5)), np.array([0, 2]), (Ellipsis, 0), (2, slice(None), 3)):
+            got = read_frames(stored, selection)
+            assert got.dtype == np.float16 and np.array_equal(got.view(np.uint16), normals[selection].view(np.uint16))
+
+
+def test_rgb_is_derived_from_radiance_when_both_are_kept_and_stored_when_not(tmp_path):
+    rng = np.random.default_rng(4)
+    radiance = rng.exponential(0.3, (2, 5, 6, 3)).astype(np.float16)
+    rgb = srgb8(radiance.astype(np.float32))
+    own = rgb.copy()
+    own[0, 0, 0, 0] ^= 1  # no longer the radiance's rgb: stored as it is
+    for name, values, drop in (("both", rgb, []), ("rgb_only", rgb, [RADIANCE.key]), ("own_rgb", own, [])):
+        with h5py.File(tmp_path / f"{name}_work.h5", "w") as work:
+            work.attrs["width"] = 6
+            work.create_dataset(RADIANCE.key, data=radiance)
+            work.create_dataset(RGB.key, data=values)
+            pack(work, tmp_path / f"{name}.h5", drop, {})
+        with h5py.File(tmp_path / f"{name}.h5") as h5:
+            derived = name == "both"
+            stored = h5[RGB.key]
+            assert (stored.attrs["encoding"] == "srgb_of_radiance") == derived
+            assert (stored.id.get_storage_size() == 0) == derived
+            assert np.array_equal(read_frames(stored), values) and np.array_equal(read_frames(stored, 1), values[1])
+    with h5py.File(tmp_path / "both.h5", "a") as h5:
+        del h5[RADIANCE.key]
+        with pytest.raises(SampleError, match="derived from frames/radiance, which the file lacks"):
+            read_frames(h5[RGB.key], 0)
+
+
+@pytest.mark.parametrize("encoding", ["float16+delta2", "log16+left", "srgb_of_depth"])
+def test_an_encoding_or_predictor_this_reader_does_not_know_is_refused(tmp_path, encoding):
+    with h5py.File(tmp_path / "a.h5", "w") as h5:
+        stored = h5.create_dataset(NORMALS.key, data=np.zeros((1, 2, 2, 3), np.uint16))
+        stored.attrs.update({**encoding_attrs(ENCODINGS[NORMALS.key]), "encoding": encoding})
+        with pytest.raises(SampleError, match=re.escape(f"encoding '{encoding}', which this reader does not know")):
+            read_frames(stored)
