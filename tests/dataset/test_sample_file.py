@@ -26,9 +26,10 @@ def test_pack_drops_unkept_annotations_and_copies_the_rest_exactly(synthetic_sam
         pack(work, target, drop, {"config": json.dumps(cfg), "split": "val"})
         with h5py.File(target, "r") as out:
             assert sorted(out["frames"]) == ["depth", "rgb", "segmentation", "timestamps"]
-            for key in ("frames/rgb", "tracks/points", "objects/asset_id"):  # copied as they are
+            for key in ("tracks/points", "objects/asset_id"):  # copied as they are
                 np.testing.assert_array_equal(out[key][:], work[key][:])
                 assert out[key].compression_opts == work[key].compression_opts
+            np.testing.assert_array_equal(read_frames(out["frames/rgb"]), work["frames/rgb"][:])  # lossless
             np.testing.assert_array_equal(read_events(out), read_events(work))  # re-encoded, lossless
             np.testing.assert_allclose(read_frames(out["frames/depth"]), work["frames/depth"][:], rtol=2 ** -11)
             assert out.attrs["split"] == "val" and out.attrs["fps"] == work.attrs["fps"]
