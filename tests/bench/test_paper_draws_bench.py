@@ -3,17 +3,20 @@ pure reference, the summary's statistics, and the option's scope."""
 
 from __future__ import annotations
 
+import h5py
 import pytest
 
 from eventkubric.bench.paper_draws import DRAWS, run_distribution, summarise
 from eventkubric.cli import main
+from eventkubric.contract.schema import RGB, RGB_DERIVED
+from eventkubric.dataset.checks import check_sample
 
 TINY = ("render.width=32", "render.height=32", "render.samples=4", "render.adaptive_threshold=0",
         "render.adaptive_min_samples=0", "tracks.num_tracks=64")
 
 
-def test_a_draw_is_measured_through_the_chain_against_its_pure_render():
-    result = run_distribution(1, frames=2, overrides=TINY, reference_samples=8)
+def test_a_draw_is_measured_through_the_chain_against_its_pure_render(tmp_path):
+    result = run_distribution(1, frames=2, overrides=TINY, reference_samples=8, keep=tmp_path)
     (draw,) = result["draws"]
     assert (draw["seed"], draw["index"]) == (DRAWS[0].seed, DRAWS[0].index)
     assert draw["render_cpu_s_per_frame"] > 0 and draw["projected_cpu_s"] > draw["render_cpu_s_per_frame"] * 95
@@ -23,6 +26,11 @@ def test_a_draw_is_measured_through_the_chain_against_its_pure_render():
     assert stored["frames/radiance"] > 0 and stored["tracks/points"] > 0 and stored["events_bytes_per_event"] > 0
     assert result["summary"]["psnr_db"]["median"] == draw["psnr_db"]
     assert "PROJECTIONS" in result["note"]
+    kept = tmp_path / f"seed_{DRAWS[0].seed}_index_{DRAWS[0].index}.h5"
+    assert check_sample(kept).ok  # a real render's packed clip: rgb derived from radiance, and valid
+    with h5py.File(kept) as h5:
+        assert h5[RGB.key].attrs["encoding"] == RGB_DERIVED.name and h5[RGB.key].id.get_storage_size() == 0
+        assert stored["frames/rgb"] == 0
 
 
 def test_the_summary_has_median_p90_and_the_worst_draw():
