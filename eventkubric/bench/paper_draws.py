@@ -31,9 +31,9 @@ from eventkubric.bench.image_bias import floor_mask, image_scores
 from eventkubric.bench.paper import PRESET, make_clip, project, simulate_first_frames
 from eventkubric.config.settings import Config, load_config
 from eventkubric.contract.codecs import read_frames
-from eventkubric.contract.schema import DEPTH, EVENTS, NORMALS, RADIANCE, RGB, SEGMENTATION
+from eventkubric.contract.schema import ATTR, DEPTH, EVENTS, NORMALS, RADIANCE, RGB, SEGMENTATION
 from eventkubric.errors import InputError
-from eventkubric.generate.chain import Render, SampleKey, run_chain
+from eventkubric.generate.chain import Render, SampleKey, Scene, run_chain
 
 # Chosen once: the two scenes the issue names (seed 4: `bench render`'s; seed 11: the slow one), then
 # the first six samples of a dataset of seed 0 (`eventkubric-gen --seed 0 --num-samples 6`).
@@ -72,6 +72,17 @@ def projected_mb(per_frame: dict[str, float], events_per_interval: float, full: 
     return round((frames + per_frame["events_bytes_per_event"] * events_per_interval * (full - 1)) / 1e6, 1)
 
 
+def scene_facts(cfg: Config, key: SampleKey, work: h5py.File) -> dict:
+    """What may make a draw slow: its objects, metals, HDRI, the camera's clearance and how much of
+    frame 0 objects cover (the dome behind them costs one camera ray a pixel)."""
+    spec = run_chain([Scene()], key, cfg, key)
+    return {"objects": len(spec.objects), "metal_objects": sum(o.material.kind == "metal" for o in spec.objects),
+            "hdri": Path(spec.environment.hdri_path).name if spec.environment.hdri_path else None,
+            "camera_motion": spec.camera.motion,
+            "camera_clearance_m": round(float(work.attrs.get(ATTR.camera_clearance, float("nan"))), 2),
+            "object_share": round(float((read_frames(work[SEGMENTATION.key], 0) > 0).mean()), 3)}
+
+
 def measure_draw(cfg: Config, key: SampleKey, frames: int, folder: Path, reference_samples: int) -> dict:
     """One draw: its clip through the chain, frame 0 against the pure render, the projections."""
     full = cfg.render.num_frames
@@ -79,6 +90,7 @@ def measure_draw(cfg: Config, key: SampleKey, frames: int, folder: Path, referen
     with h5py.File(folder / "work.h5", "r") as h5:
         mask = floor_mask(*(read_frames(h5[f.key], 0) for f in (SEGMENTATION, NORMALS, DEPTH)))
         rgb, radiance = read_frames(h5[RGB.key], 0), read_frames(h5[RADIANCE.key], 0)
+        facts = scene_facts(cfg, key, h5)
     ref = reference_frame(cfg, key, folder / "reference.h5", reference_samples)
     steady = measured["render_steady_cpu_s_per_frame"]
     by_stage = project(measured, frames, full)
@@ -86,7 +98,7 @@ def measure_draw(cfg: Config, key: SampleKey, frames: int, folder: Path, referen
     cpu = by_stage["cpu_s"] - by_stage["stage_cpu_s"]["render"] + render_cpu
     intervals = max(frames - 1, 1)
     per_frame = stored_per_frame(folder / "packed.h5", frames)
-    return {"seed": key.seed, "index": key.index, "render_cpu_s_per_frame": steady,
+    return {"seed": key.seed, "index": key.index, **facts, "render_cpu_s_per_frame": steady,
             "render_cpu_s_first_frame": round(measured["stage_cpu_s"]["render"] - steady * (frames - 1), 1),
             "projected_cpu_s": round(cpu, 1), "projected_wall_min_2_cores": round(cpu / CORES / 60, 1),
             **image_scores(rgb, radiance, ref[RGB.name], ref[RADIANCE.name], mask),

@@ -19,6 +19,7 @@ def test_a_draw_is_measured_through_the_chain_against_its_pure_render(tmp_path):
     result = run_distribution(1, frames=2, overrides=TINY, reference_samples=8, keep=tmp_path)
     (draw,) = result["draws"]
     assert (draw["seed"], draw["index"]) == (DRAWS[0].seed, DRAWS[0].index)
+    assert draw["objects"] >= draw["metal_objects"] and draw["hdri"].endswith(".exr") and 0 <= draw["object_share"] <= 1
     assert draw["render_cpu_s_per_frame"] > 0 and draw["projected_cpu_s"] > draw["render_cpu_s_per_frame"] * 95
     assert draw["projected_wall_min_2_cores"] == round(draw["projected_cpu_s"] / 2 / 60, 1)
     assert 10 < draw["psnr_db"] < 60 and 0.5 < draw["floor_brightness_ratio"] < 1.5
