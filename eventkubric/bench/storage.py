@@ -1,5 +1,6 @@
 """`eventkubric bench storage`: bytes and codec times of format 1 (float annotations, x/y/t/p columns) and
-format 2 (contract.codecs, contract.event_codec) side by side on the same real sample, plus its events as
+the format gen writes now (its keys say "format2": format 3 since issue 37; contract.codecs,
+contract.event_codec) side by side on the same real sample, plus its events as
 EVT 3.0 by an independent writer (faery, a test dependency: left out when it is not installed).
 
 The sample is made by the stage chain gen runs (quick: smoke preset, else preview) unless
@@ -24,7 +25,7 @@ import numpy as np
 
 from eventkubric.contract import h5io
 from eventkubric.contract.codecs import read_frames
-from eventkubric.contract.event_codec import write_block_events
+from eventkubric.contract.event_codec import event_storage, write_block_events
 from eventkubric.contract.event_window import EventWindow
 from eventkubric.contract.schema import ATTR, EVENTS, FIELDS, FRAME_PASSES, FRAMES, MS_TO_IDX
 from eventkubric.dataset.pack import pack
@@ -178,7 +179,7 @@ def paper_decode(events: np.ndarray, width: int, height: int, folder: Path) -> d
                 with EventWriter(h5, compression_level=1) as writer:
                     writer.append(stream)
             else:
-                write_block_events(h5, stream, ms_to_idx, 4 * width, **h5io.compression(5))
+                write_block_events(h5, stream, ms_to_idx, 4 * width, **event_storage(5))
             encode = time.process_time() - start
         with h5py.File(path, "r") as h5:
             window = EventWindow(h5)
