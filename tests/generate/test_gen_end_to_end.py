@@ -153,7 +153,7 @@ def test_corrupted_real_sample_is_detected(smoke_dataset, gen, tmp_path):
     copy = tmp_path / "sample.h5"
     copy.write_bytes((smoke_dataset / "samples" / "sample_000001.h5").read_bytes())
     with h5py.File(copy, "r") as h5:
-        info = h5["frames/rgb"].id.get_chunk_info(1)
+        info = h5["frames/radiance"].id.get_chunk_info(1)  # rgb is derived from it (format 3)
     with open(copy, "r+b") as handle:
         handle.seek(info.byte_offset + info.size // 2)
         handle.write(os.urandom(min(64, info.size // 2)))
