@@ -20,12 +20,10 @@ from eventkubric.contract.event_window import EventWindow
 from eventkubric.contract.recording import frame_times, is_recording
 from eventkubric.contract.sample_file import open_sample
 from eventkubric.contract.schema import (ANNOTATIONS, ATTR, ATTRS, CAMERA_K, CAMERA_POSES, DEPTH, ENCODINGS_BY_VERSION,
-                                         EVENTS, RADIANCE, RGB_DERIVED, Encoding,
-                                         EVENTS_WIDTH_ATTR, FRAME_PASSES, FRAME_TIMESTAMPS, GROUPS, MS_TO_IDX,
-                                         OBJECT_IS_DYNAMIC, OBJECT_POSES, READABLE_VERSIONS, RECORDING_ATTRS, RGB,
-                                         SEGMENTATION,
-                                         TRACK_POINTS, TRACK_QUERIES, TRACK_SEGMENT, TRACK_VISIBLE, dtype_matches,
-                                         shape_problem, stored_fields)
+                                         EVENTS, EVENTS_WIDTH_ATTR, FRAME_PASSES, FRAME_TIMESTAMPS, GROUPS, MS_TO_IDX,
+                                         OBJECT_IS_DYNAMIC, OBJECT_POSES, RADIANCE, READABLE_VERSIONS, RECORDING_ATTRS,
+                                         RGB, RGB_DERIVED, SEGMENTATION, TRACK_POINTS, TRACK_QUERIES, TRACK_SEGMENT,
+                                         TRACK_VISIBLE, Encoding, dtype_matches, shape_problem, stored_fields)
 from eventkubric.errors import SampleError
 
 EVENT_CHUNK = 1 << 22
