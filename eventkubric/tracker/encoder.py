@@ -17,14 +17,23 @@ STRIDE = 4
 
 
 class ChannelNorm(nn.Module):
-    """Layer norm over the channels of each pixel alone: normalises without reading other places."""
+    """Layer norm over the channels of each pixel alone: normalises without reading other places.
 
-    def __init__(self, channels: int) -> None:
+    Written out rather than as nn.LayerNorm on a permuted map: that form crashed the process in its first
+    backward pass (glibc "double free or corruption") at feature_stride 2 and 4 on 64x64 inputs with the
+    pinned torch CPU build; this one does not (tests/tracker/test_model.py).
+    """
+
+    def __init__(self, channels: int, eps: float = 1e-5) -> None:
         super().__init__()
-        self.norm = nn.LayerNorm(channels)
+        self.weight = nn.Parameter(torch.ones(channels))
+        self.bias = nn.Parameter(torch.zeros(channels))
+        self.eps = eps
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.norm(x.permute(0, 2, 3, 1)).permute(0, 3, 1, 2)
+        mean = x.mean(dim=1, keepdim=True)
+        var = (x - mean).pow(2).mean(dim=1, keepdim=True)
+        return (x - mean) * torch.rsqrt(var + self.eps) * self.weight[:, None, None] + self.bias[:, None, None]
 
 
 class ProjectedResidualBlock(nn.Module):

@@ -7,6 +7,7 @@ from eventkubric.errors import InputError
 from eventkubric.tracker.config import ModelConfig, load_tracker_config
 from eventkubric.tracker.losses import track_loss, visibility_loss
 from eventkubric.tracker.model import EtapStyleTracker, count_parameters, window_starts
+from eventkubric.tracker.objective import TrainingObjective
 
 
 def _inputs(b=2, t=10, n=6, size=32, channels=10, seed=0):
@@ -99,3 +100,18 @@ def test_model_config_rejects_impossible_sizes():
         load_tracker_config("train_tiny", ["model.stride=9"])
     with pytest.raises(ConfigError, match="num_heads"):
         ModelConfig(hidden_dim=30, num_heads=4).check("model")
+
+
+@pytest.mark.parametrize("stride", [1, 2, 4])
+def test_every_feature_stride_trains_at_64_pixels(tiny_config, stride):
+    """A step of the objective at 64x64 for each stride (the layer-norm form of the encoder's ChannelNorm
+    crashed the process at strides 2 and 4), with the features on the grid the stride says."""
+    cfg = load_tracker_config("train_tiny", [f"model.feature_stride={stride}", "loss.alignment_weight=0"])
+    objective = TrainingObjective(EtapStyleTracker(cfg.model), cfg.loss)
+    reps, queries = _inputs(b=1, t=8, n=8, size=64)
+    tracks = queries[:, None, :, 1:] + torch.randn(1, 8, 8, 2, generator=torch.Generator().manual_seed(0)).cumsum(1)
+    losses = objective({"representations": reps, "queries": queries, "tracks": tracks,
+                        "visibility": torch.ones(1, 8, 8)}, False)
+    losses["total"].backward()
+    assert torch.isfinite(losses["total"]) and losses["matching"] > 0
+    assert objective.tracker.encode(reps).shape[-2:] == (64 // stride, 64 // stride)
