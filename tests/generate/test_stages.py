@@ -14,7 +14,8 @@ import pytest
 
 from eventkubric.config.runtime import Runtime, with_runtime
 from eventkubric.config.settings import load_config, load_settings, settings_from_dict
-from eventkubric.contract.codecs import encode
+from eventkubric.contract.codecs import encode, read_frames
+from eventkubric.contract.schema import RGB
 from eventkubric.dataset.digest import content_digests
 from eventkubric.errors import ConfigError
 from eventkubric.generate.task import SampleJob, build_sample
@@ -75,6 +76,9 @@ def test_a_pickled_job_makes_the_same_sample_in_a_worker_and_render_uses_the_sam
         assert here.attrs["config"] == there.attrs["config"] == render.attrs["config"]
         for name in here["frames"]:  # the packed sample stores the rendered values in its own encodings
             key = f"frames/{name}"
+            if key == RGB.key:  # format 3 derives it from the stored radiance on read, exactly
+                assert np.array_equal(read_frames(here[key]), render[key][()])
+                continue
             assert np.array_equal(here[key][()], encode(key, render[key][()]), equal_nan=True), name
 
 
