@@ -35,18 +35,24 @@ def neighbourhood_offsets(radius: int, device: torch.device, dtype: torch.dtype)
     return torch.stack([dx, dy], dim=-1).reshape(-1, 2)
 
 
+def similarity_inputs(pyramid: list[torch.Tensor], descriptors: torch.Tensor, cosine: bool
+                      ) -> tuple[list[torch.Tensor], torch.Tensor, float]:
+    """What `correlation` dots, prepared once per window rather than per lookup: unit vectors for cosines,
+    so a place ranks by how it matches, not by how strong its features are (a component shared by every
+    cell dominates raw dot products); otherwise the features as they are, products scaled by 1/sqrt(D).
+    -> (pyramid, descriptors, scale)."""
+    if cosine:
+        return [F.normalize(level, dim=2) for level in pyramid], F.normalize(descriptors, dim=-1), 1.0
+    return pyramid, descriptors, descriptors.shape[-1] ** -0.5
+
+
 def correlation(pyramid: list[torch.Tensor], xy: torch.Tensor, descriptors: torch.Tensor,
-                radius: int, cosine: bool = True, stride: int = STRIDE) -> torch.Tensor:
-    """Similarities of each descriptor with its (2r+1)^2 neighbourhood on every pyramid level.
+                radius: int, stride: int = STRIDE, scale: float = 1.0) -> torch.Tensor:
+    """`scale` times the dot products of each descriptor with its (2r+1)^2 neighbourhood on every level.
 
     pyramid: levels of [B, S, D, h_l, w_l]; xy [B, S, N, 2]; descriptors [B, S, N, D]
-    -> [B, S, N, levels * (2r+1)^2]. `cosine`: cosines, so a place ranks by how it matches, not by how
-    strong its features are (a component shared by every cell dominates raw dot products); otherwise dot
-    products scaled by 1/sqrt(D).
+    -> [B, S, N, levels * (2r+1)^2]; `similarity_inputs` makes them cosines or scaled dot products.
     """
-    if cosine:
-        pyramid = [F.normalize(level, dim=2) for level in pyramid]
-        descriptors = F.normalize(descriptors, dim=-1)
     b, s, n, d = descriptors.shape
     offsets = neighbourhood_offsets(radius, xy.device, xy.dtype)
     k = offsets.shape[0]
@@ -60,7 +66,7 @@ def correlation(pyramid: list[torch.Tensor], xy: torch.Tensor, descriptors: torc
                                 padding_mode="zeros", align_corners=False)  # [B*S, D, N, K]
         corr = torch.einsum("bdnk,bnd->bnk", sampled, descriptors.reshape(b * s, n, d))
         out.append(corr.reshape(b, s, n, k))
-    return torch.cat(out, dim=-1) / (1.0 if cosine else d ** 0.5)
+    return torch.cat(out, dim=-1) * scale
 
 
 def match_probabilities(corr: torch.Tensor, levels: int, temperature: float) -> torch.Tensor:

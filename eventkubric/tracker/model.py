@@ -18,7 +18,8 @@ from eventkubric.errors import InputError
 from eventkubric.tracker.config import ModelConfig
 from eventkubric.tracker.embeddings import fourier_features, sincos_1d, sincos_2d
 from eventkubric.tracker.encoder import LocalEncoder, WideEncoder, feature_pyramid
-from eventkubric.tracker.feature_sampling import correlation, expected_offsets, match_probabilities, sample_features
+from eventkubric.tracker.feature_sampling import (correlation, expected_offsets, match_probabilities, sample_features,
+                                                  similarity_inputs)
 from eventkubric.tracker.transformer import UpdateTransformer
 
 
@@ -154,8 +155,8 @@ class EtapStyleTracker(nn.Module):
         coords = torch.where(before[..., None], q_xy[:, None], coords)
         return coords, vis, desc
 
-    def _chain(self, pyramid: list[torch.Tensor], coords: torch.Tensor, template: torch.Tensor, start: int,
-               first: int, q_t: torch.Tensor) -> torch.Tensor:
+    def _chain(self, pyramid: list[torch.Tensor], coords: torch.Tensor, template: torch.Tensor, scale: float,
+               start: int, first: int, q_t: torch.Tensor) -> torch.Tensor:
         """Start each window step where the features match, step by step from `first` on.
 
         Step s begins at step s - 1's estimate moved by the finest level's expected offset on step s's
@@ -169,8 +170,8 @@ class EtapStyleTracker(nn.Module):
             for step in range(first, cfg.window):
                 xy = coords[:, step - 1:step]
                 for _ in range(CHAIN_PASSES):
-                    corr = correlation([pyramid[0][:, step:step + 1]], xy, template[:, step:step + 1], cfg.corr_radius,
-                                       cfg.correlation == "cosine", self.stride)
+                    corr = correlation([pyramid[0][:, step:step + 1]], xy, template[:, step:step + 1],
+                                       cfg.corr_radius, self.stride, scale)
                     match = match_probabilities(corr, 1, cfg.match_temperature)
                     xy = xy + expected_offsets(match, 1, cfg.corr_radius, self.stride)[..., 0, :]
                 after_query = (start + step > q_t)[:, None, :, None]
@@ -192,13 +193,14 @@ class EtapStyleTracker(nn.Module):
         first = 1 if previous is None else s - cfg.stride
         # matched against the query's own descriptor: the refined one (tokens, visibility) drifts with
         # every iteration, and matching it moved points off by 0.2-0.3 px on the analytic check
-        template = query_desc[:, None].expand_as(desc)
-        coords = self._chain(pyramid, coords, template, start, first, q_t)
+        pyramid, template, scale = similarity_inputs(pyramid, query_desc[:, None].expand_as(desc),
+                                                     cfg.correlation == "cosine")
+        coords = self._chain(pyramid, coords, template, scale, start, first, q_t)
         time_code = sincos_1d(torch.arange(s, device=fmaps.device), cfg.hidden_dim)[None, :, None]
         estimates = []
         for _ in range(iterations):
             coords = coords.detach()
-            corr = correlation(pyramid, coords, template, cfg.corr_radius, cfg.correlation == "cosine", self.stride)
+            corr = correlation(pyramid, coords, template, cfg.corr_radius, self.stride, scale)
             match = match_probabilities(corr, cfg.pyramid_levels, cfg.match_temperature)
             disp = fourier_features(coords - coords[:, :1], cfg.displacement_frequencies)
             tokens = self.token_proj(torch.cat([disp, corr, match, desc, vis[..., None]], dim=-1))
