@@ -60,7 +60,7 @@ def test_core_install_reads_a_dataset_made_here_and_validates_it(core_venv, main
     assert seen["found"] == []  # no bpy, pybullet, trimesh, OpenCV, ... in the core install
     assert seen["items"] == 2 and seen["shapes"] == [[1, 4, 16, 2]] * 2
     # the packaged presets and tracker configs, read from the installed wheel in a folder of its own
-    assert seen["presets"] == ["eventkubric", "preview", "smoke"] and seen["smoke_width"] == 64
+    assert seen["presets"] == ["eventkubric", "learning", "preview", "smoke"] and seen["smoke_width"] == 64
     assert seen["tiny"] == "train_tiny"
 
     result = checked(run([bin_dir / "eventkubric", "validate", main_dataset], cwd=tmp_path, env=env))

@@ -1,5 +1,5 @@
-"""The image reference of `bench learning`: Lucas-Kanade on rendered frames, checked against an analytic
-moving texture and against the rendered-geometry tracks of a generated sample."""
+"""The references of `bench learning`: Lucas-Kanade on rendered frames, checked against an analytic
+moving texture and against the rendered-geometry tracks of a generated sample, and on event stacks."""
 
 import shutil
 
@@ -11,7 +11,8 @@ from eventkubric.contract.schema import RGB
 from eventkubric.errors import ConfigError, SampleError
 from eventkubric.loader import EventKubricDataset
 from eventkubric.tracker.evaluate import evaluate
-from eventkubric.bench.image_reference import image_reference, lucas_kanade_tracks, pyramid_levels
+from eventkubric.bench.image_reference import (event_images, event_reference, image_reference, lucas_kanade_tracks,
+                                               pyramid_levels)
 from eventkubric.tracker.model import EtapStyleTracker
 
 OPTIONS = {"num_steps": 5, "num_events": 20_000, "traj_per_sample": 32}  # as test_generated_sample
@@ -67,3 +68,33 @@ def test_image_reference_refuses_moved_pixels_and_samples_without_rgb(generated_
     batch = {k: v[None] for k, v in data[0].items()}
     with pytest.raises(SampleError, match="has no frames/rgb"):
         image_reference(data)(batch)
+
+
+def test_event_images_move_with_the_events_that_make_them():
+    """Stacks whose channels hold a moving texture's brightness change (the events of the last 1, 1/2 and
+    1/4 step, signed) give images that Lucas-Kanade follows at the texture's speed; later channels, which
+    the event images leave out, are noise here."""
+    velocity = np.array([0.6, 0.35])
+    fine = sliding_texture(33, 64, tuple(velocity / 4)).astype(np.float32)  # four sub-steps per step
+    steps = 8
+    stacks = np.random.default_rng(0).normal(0, 50, (steps, 10, 64, 64)).astype(np.float32)
+    for t in range(steps):
+        now = 4 * t + 4
+        for c, window in enumerate((4, 2, 1)):
+            stacks[t, c] = fine[now] - fine[now - window]
+    images = event_images(stacks)
+    assert images.dtype == np.uint8 and images.shape == (steps, 64, 64)
+    queries = np.array([[0, 24.0, 30.0], [0, 36.5, 28.25]], dtype=np.float32)
+    tracks = lucas_kanade_tracks(images, queries)
+    truth = queries[None, :, 1:] + np.arange(steps)[:, None, None] * velocity
+    assert np.abs(tracks - truth).max() < 0.3
+
+
+def test_event_reference_tracks_a_generated_sample_and_refuses_moved_pixels(generated_root, tiny_config):
+    data = EventKubricDataset(generated_root, "test", **OPTIONS)
+    batch = {k: (v[None] if hasattr(v, "shape") else v) for k, v in data[0].items()}
+    tracks, visible = event_reference(data)(batch)
+    assert tracks.shape == batch["tracks"].shape and bool(visible.all())
+    assert not np.allclose(tracks.numpy(), batch["queries"][:, None, :, 1:].expand_as(tracks).numpy())  # it moves
+    with pytest.raises(ConfigError, match="crop_size or flip_prob"):
+        event_reference(EventKubricDataset(generated_root, "test", flip_prob=0.5, **OPTIONS))
