@@ -39,6 +39,8 @@ def test_quick_learning_bench_trains_on_generated_data_and_plots(quick_run):
         train = {i for i, _ in read_split(root, f"learning_train_{size}")}
         assert len(train) == size and not train & test
     assert [c["train_samples"] for c in result["curve"]] == list(QUICK.sizes)
+    made = json.loads((root / "dataset.json").read_text())["config"]  # rendered as the paper preset renders
+    assert (made["render"]["samples"], made["render"]["denoise"], made["upsample"]["interpolator"]) == (64, True, "exact")
     item = _dataset(root, "learning_test", QUICK, 0, False)[0]  # as the bench scores it
     assert item["representations"].shape[0] == QUICK.frames
     assert item["num_events"][0] > 0  # the lead-in frames give the first tracked step events to read
@@ -47,15 +49,16 @@ def test_quick_learning_bench_trains_on_generated_data_and_plots(quick_run):
             assert 0 <= point[name]["min"] <= point[name]["mean"] <= point[name]["max"] <= 1
         assert all(0 <= baseline[name] <= 1 for baseline in result["baselines"].values())
     assert set(result["baselines"]) == {"zero_motion", "constant_velocity"}
-    assert set(result["references"]) == {"image_lucas_kanade"}  # on the test items' rendered frames
-    assert all(0 <= result["references"]["image_lucas_kanade"][name] <= 1 for name in METRICS)
+    references = {"image_lucas_kanade", "event_lucas_kanade"}  # on the test items' rendered frames, event stacks
+    assert set(result["references"]) == references
+    assert all(0 <= result["references"][ref][name] <= 1 for ref in references for name in METRICS)
     etap = result["etap"]  # the published model, trained at a small size and scored like the others
     assert etap["train_samples"] == QUICK.etap_size and all(0 <= etap[name] <= 1 for name in METRICS)
     transfer = result["transfer"]  # the largest set's runs on samples rendered at another size
     other = transfer_root(root, QUICK.transfer_size)
     with open_sample(next((other / "samples").glob("sample_*.h5"))) as h5:
         assert h5[RGB.key].shape[1:3] == (QUICK.transfer_size, QUICK.transfer_size)
-    assert len(transfer["per_seed"]) == len(QUICK.seeds) and set(transfer["references"]) == {"image_lucas_kanade"}
+    assert len(transfer["per_seed"]) == len(QUICK.seeds) and set(transfer["references"]) == references
     assert transfer["baselines"]["zero_motion"] != result["baselines"]["zero_motion"]  # another test set
     frames = result["frames_vs_events"]  # the same tracker on the rendered frames of the same samples
     assert frames["train_samples"] == QUICK.frames_size
