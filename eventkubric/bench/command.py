@@ -56,6 +56,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--samples", type=int, default=None, metavar="N",
                         help="bench paper only: the first N of its listed draws of the preset, each on its "
                              "first --frames frames (default 2) against a 256-sample render (docs/pipeline.md)")
+    parser.add_argument("--sizes", type=int, nargs="+", default=None, metavar="N",
+                        help="bench learning only: the training-set sizes, increasing (default 8 32 128 512)")
     fidelity = parser.add_argument_group("bench fidelity only (docs/upsample.md, \"Event fidelity\")")
     fidelity.add_argument("--size", type=int, default=None, metavar="PX",
                           help="render the scenes at PX x PX (default 64) with the samples per pixel that keep "
@@ -86,6 +88,10 @@ def _run_stage(module, args: argparse.Namespace) -> tuple[dict, int]:
             raise InputError(f"--{name} applies to 'eventkubric bench paper' only")
     if (args.real is not None) != (args.stage == "sensor"):
         raise InputError("'eventkubric bench sensor' needs --real FILE, and --real applies to it only")
+    if args.sizes is not None and args.stage != "learning":
+        raise InputError("--sizes applies to 'eventkubric bench learning' only")
+    if args.stage == "learning":
+        return module.run_benchmark(quick=args.quick, sizes=args.sizes), 0
     if args.draws is not None and args.stage != "draws":
         raise InputError("--draws applies to 'eventkubric bench draws' only")
     given = [f"--{name}" for name in FIDELITY_OPTIONS if getattr(args, name) is not None]

@@ -28,7 +28,7 @@ import os
 import sys
 import tempfile
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -36,7 +36,8 @@ import torch
 
 from eventkubric.bench.frame_items import FrameItems
 from eventkubric.bench.image_reference import event_reference, image_reference
-from eventkubric.errors import DatasetError
+from eventkubric.contract.layout import MAX_SAMPLES, sample_path
+from eventkubric.errors import DatasetError, InputError
 from eventkubric.generate.isolated import run_tied
 from eventkubric.tracker.checkpoint import load_checkpoint
 from eventkubric.tracker.config import TrackerConfig, load_tracker_config
@@ -95,7 +96,11 @@ def transfer_root(root: Path, size: int) -> Path:
 
 
 def generate(root: Path, plan: Plan, count: int, size: int | None = None) -> float:
-    """Make (or complete) `count` samples with `eventkubric gen` (at size x size when given); the seconds."""
+    """Make (or complete) `count` samples with `eventkubric gen` (at size x size when given); the seconds.
+    Nothing when samples 0..count-1 are there already: a folder made for more (`--sizes` below the one it
+    was made for) is read as it is, since gen never shrinks a dataset (samples are written whole)."""
+    if all(sample_path(root, index).exists() for index in range(count)):
+        return 0.0
     started = time.perf_counter()
     resize = ["--set", f"render.width={size}", "--set", f"render.height={size}"] if size else []
     done = run_tied([sys.executable, "-m", "eventkubric", "gen", "--preset", PRESET, "--set",
@@ -246,8 +251,21 @@ def run_plan(plan: Plan, root: Path, work: Path) -> dict:
     return result
 
 
-def run_benchmark(quick: bool) -> dict:
-    plan = QUICK if quick else FULL
+def sized(plan: Plan, sizes: list[int] | None) -> Plan:
+    """`plan` with other training-set sizes (`--sizes`); the frames run takes the largest of them if the
+    plan's own frames size is not among them."""
+    if sizes is None:
+        return plan
+    if sizes[0] < 1 or any(a >= b for a, b in zip(sizes, sizes[1:])):
+        raise InputError(f"--sizes must be increasing and at least 1, got {' '.join(map(str, sizes))}")
+    if plan.test + sizes[-1] > MAX_SAMPLES:
+        raise InputError(f"--sizes: at most {MAX_SAMPLES - plan.test} training samples, got {sizes[-1]}")
+    frames = plan.frames_size if plan.frames_size in sizes or not plan.frames_size else sizes[-1]
+    return replace(plan, sizes=tuple(sizes), frames_size=frames)
+
+
+def run_benchmark(quick: bool, sizes: list[int] | None = None) -> dict:
+    plan = sized(QUICK if quick else FULL, sizes)
     with tempfile.TemporaryDirectory(prefix="ek-bench-learning-") as work:
         result = run_plan(plan, data_root(quick), Path(work))
     largest = result["curve"][-1]["delta_avg"]

@@ -11,7 +11,7 @@ import torch
 
 from eventkubric import cli
 from eventkubric.bench.frame_items import FrameItems
-from eventkubric.bench.learning import METRICS, QUICK, _dataset, data_root, transfer_root
+from eventkubric.bench.learning import FULL, METRICS, QUICK, _dataset, data_root, sized, transfer_root
 from eventkubric.contract.codecs import read_frames
 from eventkubric.contract.layout import read_split
 from eventkubric.contract.sample_file import open_sample
@@ -106,3 +106,38 @@ def test_a_relative_data_folder_is_the_callers(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("EVENTKUBRIC_LEARNING_DATA", "data/learning")
     assert data_root(quick=False) == tmp_path / "data" / "learning"
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["bench", "render", "--sizes", "8"], "--sizes applies to 'eventkubric bench learning' only"),
+    (["bench", "learning", "--sizes", "0", "8"], "--sizes must be increasing and at least 1, got 0 8"),
+    (["bench", "learning", "--sizes", "32", "8"], "--sizes must be increasing and at least 1, got 32 8"),
+    (["bench", "learning", "--sizes", "8", "999999"], "--sizes: at most 999968 training samples"),
+])
+def test_bad_learning_sizes_exit_2_with_one_line(capfd, argv, message):
+    assert cli.main(argv) == 2
+    err = capfd.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+
+
+def test_learning_sizes_replace_the_plans_and_keep_its_frames_run_among_them():
+    assert sized(FULL, None) == FULL
+    three = sized(FULL, [8, 32, 128])
+    assert three.sizes == (8, 32, 128) and three.frames_size == 128 and three.test == FULL.test
+    assert sized(FULL, [4, 16]).frames_size == 16
+
+
+def test_a_folder_made_for_more_samples_is_read_as_it_is(tmp_path, monkeypatch):
+    """gen never shrinks a dataset, so `--sizes` below what a folder was made for must not call it."""
+    from eventkubric.bench import learning
+    from eventkubric.contract.layout import sample_path
+
+    for index in range(3):
+        sample_path(tmp_path, index).parent.mkdir(parents=True, exist_ok=True)
+        sample_path(tmp_path, index).write_bytes(b"")
+    monkeypatch.setattr(learning, "run_tied", lambda *a, **k: pytest.fail("gen was called"))
+    assert learning.generate(tmp_path, QUICK, 3) == 0.0
+    called = []
+    monkeypatch.setattr(learning, "run_tied", lambda *a, **k: called.append(a) or type("Done", (), {"returncode": 0})())
+    learning.generate(tmp_path, QUICK, 4)  # one missing: gen completes the folder
+    assert called and "--num-samples" in called[0][0] and "4" in called[0][0]
