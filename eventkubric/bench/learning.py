@@ -160,22 +160,29 @@ def _score(model: Tracker, test_set, references: dict | None = None) -> dict:
             "references": {name: _headline(result[name]) for name in references or {}}}
 
 
-def _lucas_kanade(test_set) -> dict:
+def held_out_items(root: Path, plan: Plan):
+    """The held-out test set, as every run is scored on it."""
+    return _dataset(root, "learning_test", plan, 0, False)
+
+
+def lucas_kanade(test_set) -> dict:
+    """Both untrained references' guesses on `test_set`, computed once and handed to every run's score."""
     return {IMAGE_REFERENCE: image_reference(test_set), EVENT_REFERENCE: event_reference(test_set)}
 
 
-def train_and_score(root: Path, plan: Plan, size: int, seed: int, work: Path, steps: int | None = None,
-                    overrides: tuple[str, ...] = (), frames: bool = False) -> tuple[dict, Tracker]:
+def train_and_score(root: Path, plan: Plan, size: int, seed: int, work: Path, references: dict,
+                    steps: int | None = None, overrides: tuple[str, ...] = (), frames: bool = False
+                    ) -> tuple[dict, Tracker]:
     """Train on learning_train_<size> with `seed` for `steps` (default plan.steps) steps, score on the test
-    set; `frames`: on the items' rendered frames instead of their events. The scores and the model."""
+    set beside `references` (`lucas_kanade` of it); `frames`: on the items' rendered frames instead of
+    their events. The scores and the model."""
     cfg = _config(steps or plan.steps, seed, overrides)
     kind = "frames" if frames else "events"
     run = work / f"{cfg.model.variant}_{kind}_n{size}_seed{seed}_steps{cfg.train.steps}"
     view = FrameItems if frames else (lambda dataset: dataset)
-    test_set = _dataset(root, "learning_test", plan, 0, False)
-    references = _lucas_kanade(test_set)
+    test_set = held_out_items(root, plan)
     if frames:  # the event reference reads the items' representations, which are frames here
-        references.pop(EVENT_REFERENCE)
+        references = {name: guess for name, guess in references.items() if name != EVENT_REFERENCE}
     model, seconds = _fit(cfg, view(_dataset(root, f"learning_train_{size}", plan, seed, cfg.data.twins)), run)
     return {**_score(model, view(test_set), references), "train_seconds": round(seconds, 1)}, model
 
@@ -212,9 +219,8 @@ def _point(size: int, plan: Plan, runs: list[dict]) -> dict:
 
 def score_transfer(root: Path, plan: Plan, models: list[Tracker]) -> dict:
     """The largest set's models on held-out samples of `plan.transfer_size`, beside the baselines."""
-    test_set = _dataset(root, "learning_test", plan, 0, False)
-    references = _lucas_kanade(test_set)
-    runs = [_score(model, test_set, references) for model in models]
+    test_set = held_out_items(root, plan)
+    runs = [_score(model, test_set, lucas_kanade(test_set)) for model in models]
     return {"size": plan.transfer_size, "trained_on": max(plan.sizes), "seeds": list(plan.seeds),
             **summarise(runs), "per_seed": [r["model"] for r in runs], "baselines": runs[0]["baselines"],
             "references": runs[0]["references"]}
@@ -223,9 +229,10 @@ def score_transfer(root: Path, plan: Plan, models: list[Tracker]) -> dict:
 def run_plan(plan: Plan, root: Path, work: Path) -> dict:
     gen_seconds = generate(root, plan, plan.test + max(plan.sizes))
     write_splits(root, plan)
+    guesses = lucas_kanade(held_out_items(root, plan))
     curve, baselines, references, largest, by_size = [], None, None, [], {}
     for size in plan.sizes:
-        runs = [train_and_score(root, plan, size, seed, work) for seed in plan.seeds]
+        runs = [train_and_score(root, plan, size, seed, work, guesses) for seed in plan.seeds]
         largest = [model for _, model in runs]
         by_size[size] = [scores for scores, _ in runs]
         baselines, references = by_size[size][0]["baselines"], by_size[size][0]["references"]
@@ -238,12 +245,13 @@ def run_plan(plan: Plan, root: Path, work: Path) -> dict:
         write_splits(other, plan)
         result["transfer"] = score_transfer(other, plan, largest)
     if plan.frames_size:
-        frames = [train_and_score(root, plan, plan.frames_size, seed, work, frames=True)[0] for seed in plan.seeds]
+        frames = [train_and_score(root, plan, plan.frames_size, seed, work, guesses, frames=True)[0]
+                  for seed in plan.seeds]
         result["frames_vs_events"] = {"train_samples": plan.frames_size, "frames": _point(plan.frames_size, plan, frames),
                                       "events": _point(plan.frames_size, plan, by_size[plan.frames_size]),
                                       "baselines": frames[0]["baselines"]}
     if plan.etap_size:
-        etap, _ = train_and_score(root, plan, plan.etap_size, 0, work, plan.etap_steps, ETAP_OVERRIDES)
+        etap, _ = train_and_score(root, plan, plan.etap_size, 0, work, guesses, plan.etap_steps, ETAP_OVERRIDES)
         result["etap"] = {"train_samples": plan.etap_size, "steps": plan.etap_steps, "overrides": list(ETAP_OVERRIDES),
                           **etap["model"], "train_seconds": etap["train_seconds"]}
     if plan.analytic_clips:

@@ -21,6 +21,7 @@ from eventkubric.generate.worker import WorkerProcess, run_in_cached_worker
 OnOutcome = Callable[[SampleOutcome], None]
 OnWait = Callable[[], None]
 POLL_S = 5.0  # how often a waiting backend calls `on_wait` (the progress bar's refresh)
+RAY_START_TRIES = 3  # starts of a local Ray node before giving up (start_ray)
 
 
 def _crashed(job: SampleJob, max_retries: int, reason: str) -> tuple[SampleJob | None, SampleOutcome | None]:
@@ -82,6 +83,29 @@ def import_ray():
     return ray
 
 
+def start_ray(ray, address: str | None, tries: int = RAY_START_TRIES) -> None:
+    """`ray.init`, tried again after a failed start of a local node.
+
+    Ray waits a fixed 30 s for a new node's raylet to register (ray/_private/node.py); on a machine whose
+    cores are saturated that wait runs out and the first start fails though a second one succeeds. A
+    cluster given by `address` is connected to once: its failure is not load on this machine.
+    """
+    for attempt in range(1, tries + 1):
+        try:
+            # No runtime_env: it costs seconds per worker; the task sets its own thread counts (render, torch).
+            ray.init(address=address, include_dashboard=False, log_to_driver=False,
+                     logging_level=logging.WARNING)
+            return
+        except Exception as exc:  # Ray raises a bare Exception when the node times out during start-up
+            ray.shutdown()  # what the failed start left running
+            reason = (str(exc).splitlines() or [type(exc).__name__])[0]
+            if address is not None or attempt == tries:
+                raise DatasetError(f"--backend ray: Ray did not start ({reason}); retry when the machine is "
+                                   "less loaded, check --ray-address, or use --backend local") from None
+            logging.getLogger("eventkubric.gen").warning("Ray did not start (%s); trying again (%d of %d)",
+                                                         reason, attempt + 1, tries)
+
+
 def run_ray(jobs: Iterable[SampleJob], address: str | None, threads: int, max_retries: int,
             on_outcome: OnOutcome, on_wait: OnWait | None = None) -> None:
     """Each sample is a Ray task asking for `threads` CPUs, run in a child of the Ray worker; `address=None`
@@ -89,9 +113,7 @@ def run_ray(jobs: Iterable[SampleJob], address: str | None, threads: int, max_re
     ray = import_ray()
     started_here = not ray.is_initialized()
     if started_here:
-        # No runtime_env: it costs seconds per worker; the task sets its own thread counts (render, torch).
-        ray.init(address=address, include_dashboard=False, log_to_driver=False,
-                 logging_level=logging.WARNING)
+        start_ray(ray, address)
     task = ray.remote(num_cpus=threads, max_retries=0)(run_in_cached_worker)
     pending = {task.remote(job): job for job in jobs}
     try:
