@@ -58,6 +58,7 @@ class ModelConfig:
     stride: int = 4
     train_iterations: int = 4
     eval_iterations: int = 6
+    trajectory_degree: int = 0  # > 0: each window's estimates fitted by a polynomial in time (trajectory.py)
 
     def check(self, key: str) -> None:
         _positive(key, self, "match_temperature", "in_channels", "encoder_width", "feature_dim", "pyramid_levels", "hidden_dim",
@@ -65,6 +66,8 @@ class ModelConfig:
                   "window", "stride", "train_iterations", "eval_iterations")
         if self.corr_radius < 0:
             fail(f"{key}.corr_radius", f"must be >= 0, got {self.corr_radius}")
+        if not 0 <= self.trajectory_degree < self.window:
+            fail(f"{key}.trajectory_degree", f"must be in [0, window), got {self.trajectory_degree}")
         if self.hidden_dim % self.num_heads:
             fail(f"{key}.hidden_dim", f"{self.hidden_dim} is not divisible by num_heads={self.num_heads}")
         check_choice(f"{key}.variant", self.variant, MODEL_VARIANTS)

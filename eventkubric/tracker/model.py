@@ -20,6 +20,7 @@ from eventkubric.tracker.embeddings import fourier_features, sincos_1d, sincos_2
 from eventkubric.tracker.encoder import LocalEncoder, WideEncoder, feature_pyramid
 from eventkubric.tracker.feature_sampling import (correlation, expected_offsets, match_probabilities, sample_features,
                                                   similarity_inputs)
+from eventkubric.tracker.trajectory import fit_paths
 from eventkubric.tracker.transformer import UpdateTransformer
 
 
@@ -178,6 +179,11 @@ class EtapStyleTracker(nn.Module):
                 coords[:, step:step + 1] = torch.where(after_query, xy, coords[:, step:step + 1])
         return coords
 
+    def _smooth(self, coords: torch.Tensor, start: int, num_steps: int, q_t: torch.Tensor,
+                q_xy: torch.Tensor) -> torch.Tensor:
+        degree = self.cfg.trajectory_degree
+        return fit_paths(coords, q_t, q_xy, start, num_steps - 1, degree) if degree else coords
+
     def _track_window(self, fmaps: torch.Tensor, start: int, q_t: torch.Tensor, q_xy: torch.Tensor,
                       query_desc: torch.Tensor, previous: WindowOutput | None, iterations: int,
                       real: torch.Tensor) -> WindowOutput:
@@ -195,7 +201,7 @@ class EtapStyleTracker(nn.Module):
         # every iteration, and matching it moved points off by 0.2-0.3 px on the analytic check
         pyramid, template, scale = similarity_inputs(pyramid, query_desc[:, None].expand_as(desc),
                                                      cfg.correlation == "cosine")
-        coords = self._chain(pyramid, coords, template, scale, start, first, q_t)
+        coords = self._smooth(self._chain(pyramid, coords, template, scale, start, first, q_t), start, t, q_t, q_xy)
         time_code = sincos_1d(torch.arange(s, device=fmaps.device), cfg.hidden_dim)[None, :, None]
         estimates = []
         for _ in range(iterations):
@@ -210,7 +216,7 @@ class EtapStyleTracker(nn.Module):
             # each iteration moves a point to where its descriptor matches at the finest level; the
             # transformer's delta corrects that (a learnt gain shrank to 0.2-0.4 and lost 0.2-0.3 px)
             peak = expected_offsets(match, cfg.pyramid_levels, cfg.corr_radius, self.stride)[..., 0, :]
-            coords = coords + peak + delta[..., :2]
+            coords = self._smooth(coords + peak + delta[..., :2], start, t, q_t, q_xy)
             desc = desc + self.desc_update(delta[..., 2:])
             logits = self.vis_head(desc).squeeze(-1)
             vis = torch.sigmoid(logits).detach()
