@@ -62,7 +62,7 @@ class Plan:
     frames: int  # tracked steps per item, one per rendered frame after the lead-in
     lead_frames: int  # rendered before the first tracked frame, so that step 0 has events before it
     tracks: int = 32  # tracks per item
-    events: int = 20_000  # events per representation
+    events: int = 5_000  # events per representation: ~2.5 frame intervals of a median 64x64 sample
     transfer_size: int = 0  # also score the largest set's runs on `test` samples of this width and height
     frames_size: int = 0  # also train on the rendered frames of this many samples (one of `sizes`)
     etap_size: int = 0  # also train the published model (small, ETAP_OVERRIDES) on this many samples; 0: no

@@ -18,6 +18,25 @@ def _inputs(b=2, t=10, n=6, size=32, channels=10, seed=0):
     return reps, queries
 
 
+@pytest.fixture
+def tiny_config():
+    """The tiny preset with 8-step windows (its own are 12), so that 10-12 steps take several windows."""
+    return load_tracker_config("train_tiny", ["model.window=8"])
+
+
+def test_the_tiny_preset_tracks_each_point_on_a_straight_path_from_its_query():
+    cfg = load_tracker_config("train_tiny")
+    assert (cfg.model.window, cfg.model.trajectory_degree) == (12, 1)
+    reps, queries = _inputs(b=1, t=12, n=6, seed=3)
+    with torch.no_grad():
+        tracks = EtapStyleTracker(cfg.model).eval()(reps, queries).tracks[0]  # [T, N, 2]
+    for n, q in enumerate(queries[0, :, 0].round().long().tolist()):
+        path = tracks[q:, n]
+        assert torch.allclose(path[0], queries[0, n, 1:], atol=1e-4)
+        if len(path) > 2:  # equal steps: the second differences vanish
+            assert torch.allclose(path[2:] - 2 * path[1:-1] + path[:-2], torch.zeros_like(path[2:]), atol=1e-3)
+
+
 def test_window_starts_cover_sequences_of_any_length():
     assert window_starts(8, 8, 4) == [0]
     assert window_starts(5, 8, 4) == [0]
@@ -97,7 +116,7 @@ def test_wrong_input_shapes_are_rejected(tiny_config):
 def test_model_config_rejects_impossible_sizes():
     from eventkubric.errors import ConfigError
     with pytest.raises(ConfigError, match="model.stride"):
-        load_tracker_config("train_tiny", ["model.stride=9"])
+        load_tracker_config("train_tiny", ["model.stride=13"])  # windows of 12 would leave steps out
     with pytest.raises(ConfigError, match="num_heads"):
         ModelConfig(hidden_dim=30, num_heads=4).check("model")
 
