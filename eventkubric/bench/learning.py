@@ -72,10 +72,10 @@ class Plan:
     analytic_steps: int = 0
 
 
-# the published model at a CPU size (4 virtual tracks, 2 refinement iterations in training), with the
+# the published model at a CPU size (ETAP's 8-step windows, 4 virtual tracks, 2 refinement iterations in training), with the
 # recipe's lr 5e-4 carried from a global batch of 32 (train.lr_batch), which it needs to train from its
 # own initialisation at batch 1
-ETAP_OVERRIDES = ("model.variant=etap", "model.stride=4", "model.num_virtual_tracks=4",
+ETAP_OVERRIDES = ("model.variant=etap", "model.window=8", "model.stride=4", "model.num_virtual_tracks=4",
                   "model.train_iterations=2", "train.lr=5e-4", "train.lr_batch=32", "loss.matching_weight=0")
 ANALYTIC_STEPS = 8  # tracked steps of an analytic clip
 FULL = Plan(sizes=(8, 32, 128, 512), test=32, seeds=(0, 1), steps=600, frames=12, lead_frames=4,

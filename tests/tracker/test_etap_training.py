@@ -30,6 +30,7 @@ ETAP_LAYOUT = Path(__file__).parent / "fixtures" / "etap_model" / "etap_state_di
 def etap_config(tiny_config, tmp_path):
     cfg = tiny_config
     cfg.model.variant, cfg.model.num_virtual_tracks, cfg.model.train_iterations = "etap", 4, 2
+    cfg.model.window = 8  # ETAP's (the tiny preset's are 12)
     cfg.train.lr = 1e-4
     init = tmp_path / "ETAP_conditioned.pth"
     torch.save(conditioned_weights(build_tracker(cfg.model)), init)  # a plain state dict, as ETAP publishes
@@ -99,7 +100,7 @@ def test_init_from_weights_that_do_not_fit_is_one_line(tiny_config, tmp_path):
     tiny_config.train.init_from = str(etap_like)
     with pytest.raises(InputError, match='set model.variant = "etap"'):
         train(tiny_config, data, tmp_path / "style", progress=False)
-    tiny_config.model.variant = "etap"
+    tiny_config.model.variant, tiny_config.model.window = "etap", 8
     with pytest.raises(InputError, match="does not fit model.variant 'etap'") as error:
         train(tiny_config, data, tmp_path / "etap", progress=False)
     assert len(str(error.value).splitlines()) == 1
@@ -115,6 +116,7 @@ def test_published_model_trains_from_etaps_initialisation_with_the_papers_recipe
 
     cfg = tiny_config
     cfg.model.variant, cfg.model.num_virtual_tracks, cfg.model.train_iterations = "etap", 4, 2
+    cfg.model.window = 8  # ETAP's (the tiny preset's are 12)
     cfg.train.lr, cfg.train.lr_batch, cfg.train.steps, cfg.train.checkpoint_every = 5e-4, 32, 30, 1000
     data = EventKubricDataset(generated_root, "train", num_steps=5, num_events=20_000, traj_per_sample=16,
                               with_twin=True)
