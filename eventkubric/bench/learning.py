@@ -301,7 +301,7 @@ def write_figure(result: dict, path: str | Path) -> None:
         high = [c[name]["max"] - c[name]["mean"] for c in result["curve"]]
         ax.errorbar(sizes, mean, yerr=[low, high], marker="o", capsize=3, label="trained (seed range)")
         lines = {**result["baselines"], **result.get("references", {})}
-        for (baseline, scores), style in zip(lines.items(), ("--", ":", "-.")):
+        for (baseline, scores), style in zip(lines.items(), ("--", ":", "-.", (0, (1, 4)))):  # one per line
             ax.axhline(scores[name], linestyle=style, color="gray", label=baseline)
         ax.set_xscale("log", base=2)
         ax.set_xlabel("training samples")
