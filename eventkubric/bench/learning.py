@@ -220,7 +220,8 @@ def _point(size: int, plan: Plan, runs: list[dict]) -> dict:
 def score_transfer(root: Path, plan: Plan, models: list[Tracker]) -> dict:
     """The largest set's models on held-out samples of `plan.transfer_size`, beside the baselines."""
     test_set = held_out_items(root, plan)
-    runs = [_score(model, test_set, lucas_kanade(test_set)) for model in models]
+    guesses = lucas_kanade(test_set)  # once for all models, as in run_plan
+    runs = [_score(model, test_set, guesses) for model in models]
     return {"size": plan.transfer_size, "trained_on": max(plan.sizes), "seeds": list(plan.seeds),
             **summarise(runs), "per_seed": [r["model"] for r in runs], "baselines": runs[0]["baselines"],
             "references": runs[0]["references"]}

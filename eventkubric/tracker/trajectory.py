@@ -1,7 +1,7 @@
 """Smooth paths: a window's estimates replaced by their least-squares polynomial in time.
 
 Each step's match on events is noisy (at 64x64 the tiny tracker's first step lands 1.9 px off where the
-point moved 1.0 px), while a rigid object or the camera moves smoothly over the 8 steps of a window.
+point moved 1.0 px), while a rigid object or the camera moves smoothly over the steps of a window.
 Fitting every track's estimates with a polynomial of low degree averages that noise over the window and
 keeps the motion; the fit is differentiable, so training still reaches every estimate. A track whose
 query lies in the window is held to pass through its query point there.

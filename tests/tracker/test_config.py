@@ -39,6 +39,8 @@ def test_names_paths_and_overrides(tmp_path):
     (["data.options=3"], "data.options"),
     (["model.variant=cotracker"], "model.variant"),
     (["model.variant=etap", "model.stride=2"], "half their length"),
+    (["model.trajectory_degree=12"], "model.trajectory_degree"),  # a path with as many terms as steps
+    (["model.trajectory_degree=-1"], "model.trajectory_degree"),
 ])
 def test_bad_values_are_rejected_with_the_key(overrides, message):
     with pytest.raises(ConfigError, match=message):
