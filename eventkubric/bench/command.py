@@ -91,7 +91,7 @@ def _run_stage(module, args: argparse.Namespace) -> tuple[dict, int]:
     if args.sizes is not None and args.stage != "learning":
         raise InputError("--sizes applies to 'eventkubric bench learning' only")
     if args.stage == "learning":
-        return module.run_benchmark(quick=args.quick, sizes=args.sizes), 0
+        return module.run_benchmark(quick=args.quick, sizes=args.sizes, out=args.out), 0
     if args.draws is not None and args.stage != "draws":
         raise InputError("--draws applies to 'eventkubric bench draws' only")
     given = [f"--{name}" for name in FIDELITY_OPTIONS if getattr(args, name) is not None]

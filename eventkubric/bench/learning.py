@@ -24,16 +24,19 @@ on their event stacks (`references`, bench/image_reference.py). Then:
 
 from __future__ import annotations
 
+import json
 import os
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from eventkubric.atomic import atomic_path
 from eventkubric.bench.frame_items import FrameItems
 from eventkubric.bench.image_reference import event_reference, image_reference
 from eventkubric.contract.layout import MAX_SAMPLES, sample_path
@@ -227,37 +230,54 @@ def score_transfer(root: Path, plan: Plan, models: list[Tracker]) -> dict:
             "references": runs[0]["references"]}
 
 
-def run_plan(plan: Plan, root: Path, work: Path) -> dict:
+def run_plan(plan: Plan, root: Path, work: Path, report: Callable[[dict], None] = lambda result: None) -> dict:
+    """Every part of `plan`; `report` is handed the result so far after each run, so that a part that fails
+    late (the whole plan takes about an hour) loses only itself."""
     gen_seconds = generate(root, plan, plan.test + max(plan.sizes))
     write_splits(root, plan)
     guesses = lucas_kanade(held_out_items(root, plan))
-    curve, baselines, references, largest, by_size = [], None, None, [], {}
+    result = {"plan": asdict(plan), "data": str(root), "generate_seconds": round(gen_seconds, 1), "curve": []}
+    largest, by_size = [], {}
     for size in plan.sizes:
-        runs = [train_and_score(root, plan, size, seed, work, guesses) for seed in plan.seeds]
+        runs = []
+        for seed in plan.seeds:
+            runs.append(train_and_score(root, plan, size, seed, work, guesses))
+            report({**result, "curve": [*result["curve"], _point(size, plan, [scores for scores, _ in runs])]})
         largest = [model for _, model in runs]
         by_size[size] = [scores for scores, _ in runs]
-        baselines, references = by_size[size][0]["baselines"], by_size[size][0]["references"]
-        curve.append(_point(size, plan, by_size[size]))
-    result = {"plan": asdict(plan), "data": str(root), "generate_seconds": round(gen_seconds, 1),
-              "curve": curve, "baselines": baselines, "references": references}
+        result.update(baselines=by_size[size][0]["baselines"], references=by_size[size][0]["references"])
+        result["curve"].append(_point(size, plan, by_size[size]))
     if plan.transfer_size:
         other = transfer_root(root, plan.transfer_size)
         result["generate_seconds_transfer"] = round(generate(other, plan, plan.test, plan.transfer_size), 1)
         write_splits(other, plan)
         result["transfer"] = score_transfer(other, plan, largest)
+        report(result)
     if plan.frames_size:
         frames = [train_and_score(root, plan, plan.frames_size, seed, work, guesses, frames=True)[0]
                   for seed in plan.seeds]
         result["frames_vs_events"] = {"train_samples": plan.frames_size, "frames": _point(plan.frames_size, plan, frames),
                                       "events": _point(plan.frames_size, plan, by_size[plan.frames_size]),
                                       "baselines": frames[0]["baselines"]}
+        report(result)
     if plan.etap_size:
         etap, _ = train_and_score(root, plan, plan.etap_size, 0, work, guesses, plan.etap_steps, ETAP_OVERRIDES)
         result["etap"] = {"train_samples": plan.etap_size, "steps": plan.etap_steps, "overrides": list(ETAP_OVERRIDES),
                           **etap["model"], "train_seconds": etap["train_seconds"]}
+        report(result)
     if plan.analytic_clips:
         result["analytic"] = train_analytic(plan, work)
     return result
+
+
+def partial_writer(out: str | Path | None) -> Callable[[dict], None]:
+    """`run_plan`'s report: the result so far written to `out` (`"finished": false`), atomically; the
+    command writes the finished result over it."""
+    def write(result: dict) -> None:
+        if out is not None:
+            with atomic_path(out) as tmp:
+                tmp.write_text(json.dumps({**result, "finished": False}, indent=2, sort_keys=True) + "\n")
+    return write
 
 
 def sized(plan: Plan, sizes: list[int] | None) -> Plan:
@@ -273,14 +293,15 @@ def sized(plan: Plan, sizes: list[int] | None) -> Plan:
     return replace(plan, sizes=tuple(sizes), frames_size=frames)
 
 
-def run_benchmark(quick: bool, sizes: list[int] | None = None) -> dict:
+def run_benchmark(quick: bool, sizes: list[int] | None = None, out: str | Path | None = None) -> dict:
+    """The plan's result; with `out`, each part is also written there as it finishes (`partial_writer`)."""
     plan = sized(QUICK if quick else FULL, sizes)
     with tempfile.TemporaryDirectory(prefix="ek-bench-learning-") as work:
-        result = run_plan(plan, data_root(quick), Path(work))
+        result = run_plan(plan, data_root(quick), Path(work), partial_writer(out))
     largest = result["curve"][-1]["delta_avg"]
     # what a tracker has to beat without being handed the truth (constant velocity is given the first step)
     best = max(result["baselines"]["zero_motion"]["delta_avg"], result["references"][IMAGE_REFERENCE]["delta_avg"])
-    result.update({"quick": quick, "torch_threads": torch.get_num_threads(),
+    result.update({"finished": True, "quick": quick, "torch_threads": torch.get_num_threads(),
                    "largest_minus_best_untrained_delta_avg": {k: largest[k] - best for k in ("min", "max")},
                    "delta_avg_improves_with_size": all(a["delta_avg"]["mean"] < b["delta_avg"]["mean"]
                                                        for a, b in zip(result["curve"], result["curve"][1:]))})

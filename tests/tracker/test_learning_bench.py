@@ -10,6 +10,7 @@ import pytest
 import torch
 
 from eventkubric import cli
+from eventkubric.bench import learning
 from eventkubric.bench.frame_items import FrameItems
 from eventkubric.bench.learning import FULL, METRICS, QUICK, _dataset, data_root, sized, transfer_root
 from eventkubric.contract.codecs import read_frames
@@ -68,6 +69,25 @@ def test_quick_learning_bench_trains_on_generated_data_and_plots(quick_run):
     analytic = result["analytic"]  # the analytic check: rigid textures, scored beside its own baselines
     assert (analytic["train_clips"], analytic["steps"]) == (QUICK.analytic_clips, QUICK.analytic_steps)
     assert analytic["zero_motion_mean_error_px"] > 0 and analytic["mean_error_px"] > 0
+
+
+def test_a_part_that_fails_late_leaves_every_finished_part_in_the_out_file(quick_run, tmp_path, monkeypatch):
+    """The full plan takes about an hour: the parts that finished before a failure stay on disk."""
+    root = quick_run[0]
+    monkeypatch.setenv("EVENTKUBRIC_LEARNING_DATA", str(root))  # the fixture's data: gen only resumes
+
+    def fails(*args, **kwargs):
+        raise RuntimeError("the last part failed")
+
+    monkeypatch.setattr(learning, "train_analytic", fails)
+    out = tmp_path / "learning.json"
+    with pytest.raises(RuntimeError, match="the last part failed"):
+        learning.run_benchmark(quick=True, out=out)
+    partial = json.loads(out.read_text())
+    assert partial["finished"] is False and "analytic" not in partial
+    assert [c["train_samples"] for c in partial["curve"]] == list(QUICK.sizes)
+    assert {"transfer", "frames_vs_events", "etap"} <= set(partial)
+    assert quick_run[2]["finished"] is True
 
 
 def test_frame_items_hold_each_steps_log_frame_and_the_twin_mirrors_it(quick_run):
