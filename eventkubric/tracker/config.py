@@ -58,8 +58,6 @@ class ModelConfig:
     stride: int = 4
     train_iterations: int = 4
     eval_iterations: int = 6
-    previous_correlation: bool = False  # also correlate each step with the step before it (frame to frame)
-    chain_previous: bool = False  # the chained start matches step s - 1's features, not the query's
     trajectory_degree: int = 0  # > 0: each window's estimates fitted by a polynomial in time (trajectory.py)
 
     def check(self, key: str) -> None:

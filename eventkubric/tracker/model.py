@@ -67,8 +67,7 @@ class EtapStyleTracker(nn.Module):
                         else WideEncoder(cfg.in_channels, cfg.encoder_width, d))
         corr_dim = cfg.pyramid_levels * (2 * cfg.corr_radius + 1) ** 2
         disp_dim = 2 * (2 * cfg.displacement_frequencies + 1)
-        corr_sets = 2 if cfg.previous_correlation else 1
-        self.token_proj = nn.Linear(disp_dim + 2 * corr_sets * corr_dim + d + 1, h)
+        self.token_proj = nn.Linear(disp_dim + 2 * corr_dim + d + 1, h)
         self.transformer = UpdateTransformer(h, cfg.num_heads, cfg.mlp_ratio, cfg.num_blocks,
                                              cfg.num_virtual_tracks)
         self.out_norm = nn.LayerNorm(h)
@@ -171,10 +170,8 @@ class EtapStyleTracker(nn.Module):
         with torch.no_grad():
             for step in range(first, cfg.window):
                 xy = coords[:, step - 1:step]
-                target = (previous_templates(pyramid[0][:, step - 1:step], xy, self.stride) if cfg.chain_previous
-                          else template[:, step:step + 1])
                 for _ in range(CHAIN_PASSES):
-                    corr = correlation([pyramid[0][:, step:step + 1]], xy, target,
+                    corr = correlation([pyramid[0][:, step:step + 1]], xy, template[:, step:step + 1],
                                        cfg.corr_radius, self.stride, scale)
                     match = match_probabilities(corr, 1, cfg.match_temperature)
                     xy = xy + expected_offsets(match, 1, cfg.corr_radius, self.stride)[..., 0, :]
@@ -211,13 +208,6 @@ class EtapStyleTracker(nn.Module):
             coords = coords.detach()
             corr = correlation(pyramid, coords, template, cfg.corr_radius, self.stride, scale)
             match = match_probabilities(corr, cfg.pyramid_levels, cfg.match_temperature)
-            if cfg.previous_correlation:
-                before = torch.cat([coords[:, :1], coords[:, :-1]], dim=1)
-                level0 = torch.cat([pyramid[0][:, :1], pyramid[0][:, :-1]], dim=1)
-                corr_prev = correlation(pyramid, coords, previous_templates(level0, before, self.stride),
-                                        cfg.corr_radius, self.stride, scale)
-                corr = torch.cat([corr, corr_prev, match_probabilities(corr_prev, cfg.pyramid_levels,
-                                                                       cfg.match_temperature)], dim=-1)
             disp = fourier_features(coords - coords[:, :1], cfg.displacement_frequencies)
             tokens = self.token_proj(torch.cat([disp, corr, match, desc, vis[..., None]], dim=-1))
             tokens = tokens + sincos_2d(coords, cfg.hidden_dim) + time_code
@@ -232,11 +222,6 @@ class EtapStyleTracker(nn.Module):
             vis = torch.sigmoid(logits).detach()
             estimates.append(coords)
         return WindowOutput(start, estimates, logits, active, desc.detach())
-
-
-def previous_templates(level0: torch.Tensor, xy: torch.Tensor, stride: int) -> torch.Tensor:
-    """Unit descriptors of the (cosine-prepared) finest level at xy [B, S, N, 2]."""
-    return torch.nn.functional.normalize(sample_features(level0, xy, stride), dim=-1)
 
 
 def count_parameters(model: nn.Module) -> int:
