@@ -40,6 +40,7 @@ from eventkubric.atomic import atomic_path
 from eventkubric.bench.frame_items import FrameItems
 from eventkubric.bench.image_reference import event_reference, image_reference
 from eventkubric.contract.layout import MAX_SAMPLES, sample_path
+from eventkubric.dataset.manifest import read_manifest
 from eventkubric.errors import DatasetError, InputError
 from eventkubric.generate.isolated import run_tied
 from eventkubric.tracker.checkpoint import load_checkpoint
@@ -101,9 +102,11 @@ def transfer_root(root: Path, size: int) -> Path:
 def generate(root: Path, plan: Plan, count: int, size: int | None = None) -> float:
     """Make (or complete) `count` samples with `eventkubric gen` (at size x size when given); the seconds.
     Nothing when samples 0..count-1 are there already: a folder made for more (`--sizes` below the one it
-    was made for) is read as it is, since gen never shrinks a dataset (samples are written whole)."""
+    was made for) is read as it is, or, if one of them is missing, completed to the count it was made for,
+    since gen never shrinks a dataset (samples are written whole)."""
     if all(sample_path(root, index).exists() for index in range(count)):
         return 0.0
+    count = max(count, int((read_manifest(root) or {}).get("num_samples", 0)))
     started = time.perf_counter()
     resize = ["--set", f"render.width={size}", "--set", f"render.height={size}"] if size else []
     done = run_tied([sys.executable, "-m", "eventkubric", "gen", "--preset", PRESET, "--set",

@@ -27,6 +27,7 @@ def _positive(key: str, obj: Any, *names: str) -> None:
 MODEL_VARIANTS = ("etap_style", "etap")
 ENCODER_KINDS = ("local", "wide")  # tracker/encoder.py
 CORRELATIONS = ("cosine", "dot")  # tracker/feature_sampling.py
+CHAINS = ("softmax", "lk")  # tracker/model.py's chained start; "lk": tracker/alignment.py
 
 
 @dataclass
@@ -58,6 +59,7 @@ class ModelConfig:
     stride: int = 4
     train_iterations: int = 4
     eval_iterations: int = 6
+    chain: str = "softmax"  # the chained start: "softmax" (correlation's mean offset) or "lk" (alignment.py)
     trajectory_degree: int = 0  # > 0: each window's estimates fitted by a polynomial in time (trajectory.py)
 
     def check(self, key: str) -> None:
@@ -73,6 +75,7 @@ class ModelConfig:
         check_choice(f"{key}.variant", self.variant, MODEL_VARIANTS)
         check_choice(f"{key}.encoder", self.encoder, ENCODER_KINDS)
         check_choice(f"{key}.correlation", self.correlation, CORRELATIONS)
+        check_choice(f"{key}.chain", self.chain, CHAINS)
         check_choice(f"{key}.feature_stride", self.feature_stride, (1, 2, 4))
         if self.encoder == "wide" and self.feature_stride != 4:
             fail(f"{key}.feature_stride", "the wide encoder has stride 4: set it to 4 or use encoder = \"local\"")

@@ -16,6 +16,7 @@ from torch import nn
 
 from eventkubric.errors import InputError
 from eventkubric.tracker.config import ModelConfig
+from eventkubric.tracker.alignment import align, templates
 from eventkubric.tracker.embeddings import fourier_features, sincos_1d, sincos_2d
 from eventkubric.tracker.encoder import LocalEncoder, WideEncoder, feature_pyramid
 from eventkubric.tracker.feature_sampling import (correlation, expected_offsets, match_probabilities, sample_features,
@@ -158,26 +159,37 @@ class EtapStyleTracker(nn.Module):
 
     def _chain(self, pyramid: list[torch.Tensor], coords: torch.Tensor, template: torch.Tensor, scale: float,
                start: int, first: int, q_t: torch.Tensor) -> torch.Tensor:
-        """Start each window step where the features match, step by step from `first` on.
-
-        Step s begins at step s - 1's estimate moved by the finest level's expected offset on step s's
-        features, re-centred CHAIN_PASSES times: what a point moves between two steps lies within the
-        correlation's reach even when what it moves over a window does not. Steps at or before a track's
-        query keep their position.
+        """Start each window step where the features match, step by step from `first` on: what a point
+        moves between two steps lies within reach even when what it moves over a window does not. Steps at
+        or before a track's query keep their position.
         """
         cfg = self.cfg
         coords = coords.detach().clone()
         with torch.no_grad():
             for step in range(first, cfg.window):
-                xy = coords[:, step - 1:step]
-                for _ in range(CHAIN_PASSES):
-                    corr = correlation([pyramid[0][:, step:step + 1]], xy, template[:, step:step + 1],
-                                       cfg.corr_radius, self.stride, scale)
-                    match = match_probabilities(corr, 1, cfg.match_temperature)
-                    xy = xy + expected_offsets(match, 1, cfg.corr_radius, self.stride)[..., 0, :]
+                xy = self._chain_step(pyramid, coords[:, step - 1:step], template, scale, step)
                 after_query = (start + step > q_t)[:, None, :, None]
                 coords[:, step:step + 1] = torch.where(after_query, xy, coords[:, step:step + 1])
         return coords
+
+    def _chain_step(self, pyramid: list[torch.Tensor], xy: torch.Tensor, template: torch.Tensor, scale: float,
+                    step: int) -> torch.Tensor:
+        """Step `step`'s start from step - 1's estimate xy [B, 1, N, 2].
+
+        "lk": the step before's feature patch at xy aligned on this step's features (alignment.py, frame to
+        frame as Lucas-Kanade tracks). "softmax": xy moved by the finest level's expected offset against the
+        query's template, re-centred CHAIN_PASSES times.
+        """
+        cfg = self.cfg
+        if cfg.chain == "lk":
+            before = templates([level[:, step - 1:step] for level in pyramid], xy, self.stride)
+            return align([level[:, step:step + 1] for level in pyramid], xy, before, self.stride)
+        for _ in range(CHAIN_PASSES):
+            corr = correlation([pyramid[0][:, step:step + 1]], xy, template[:, step:step + 1],
+                               cfg.corr_radius, self.stride, scale)
+            match = match_probabilities(corr, 1, cfg.match_temperature)
+            xy = xy + expected_offsets(match, 1, cfg.corr_radius, self.stride)[..., 0, :]
+        return xy
 
     def _smooth(self, coords: torch.Tensor, start: int, num_steps: int, q_t: torch.Tensor,
                 q_xy: torch.Tensor) -> torch.Tensor:

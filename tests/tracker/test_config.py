@@ -41,6 +41,7 @@ def test_names_paths_and_overrides(tmp_path):
     (["model.variant=etap", "model.stride=2"], "half their length"),
     (["model.trajectory_degree=12"], "model.trajectory_degree"),  # a path with as many terms as steps
     (["model.trajectory_degree=-1"], "model.trajectory_degree"),
+    (["model.chain=peak"], "model.chain"),
 ])
 def test_bad_values_are_rejected_with_the_key(overrides, message):
     with pytest.raises(ConfigError, match=message):

@@ -161,3 +161,19 @@ def test_a_folder_made_for_more_samples_is_read_as_it_is(tmp_path, monkeypatch):
     monkeypatch.setattr(learning, "run_tied", lambda *a, **k: called.append(a) or type("Done", (), {"returncode": 0})())
     learning.generate(tmp_path, QUICK, 4)  # one missing: gen completes the folder
     assert called and "--num-samples" in called[0][0] and "4" in called[0][0]
+
+
+def test_a_folder_made_for_more_samples_with_one_missing_is_completed_to_its_count(quick_run, tmp_path):
+    """`--sizes` below what a folder was made for, with a sample missing: gen is asked for the folder's
+    own count (asking for fewer, gen refuses to shrink the dataset and the bench failed)."""
+    import shutil
+
+    from eventkubric.contract.layout import sample_path
+
+    root = tmp_path / "data"
+    shutil.copytree(quick_run[0], root)
+    made_for = json.loads((root / "dataset.json").read_text())["num_samples"]
+    sample_path(root, 0).unlink()
+    assert learning.generate(root, QUICK, made_for - 1) > 0
+    assert all(sample_path(root, index).exists() for index in range(made_for))
+    assert json.loads((root / "dataset.json").read_text())["status"] == "complete"
