@@ -15,8 +15,8 @@ import torch
 from torch import nn
 
 from eventkubric.errors import InputError
-from eventkubric.tracker.config import ModelConfig
 from eventkubric.tracker.alignment import align, templates
+from eventkubric.tracker.config import ModelConfig
 from eventkubric.tracker.embeddings import fourier_features, sincos_1d, sincos_2d
 from eventkubric.tracker.encoder import LocalEncoder, WideEncoder, feature_pyramid
 from eventkubric.tracker.feature_sampling import (correlation, expected_offsets, match_probabilities, sample_features,
