@@ -27,7 +27,7 @@ def _positive(key: str, obj: Any, *names: str) -> None:
 MODEL_VARIANTS = ("etap_style", "etap")
 ENCODER_KINDS = ("local", "wide")  # tracker/encoder.py
 CORRELATIONS = ("cosine", "dot")  # tracker/feature_sampling.py
-CHAINS = ("softmax", "lk")  # tracker/model.py's chained start; "lk": tracker/alignment.py
+CHAINS = ("softmax", "lk", "both")  # tracker/model.py's chained start (lk: tracker/alignment.py)
 
 
 @dataclass
@@ -59,7 +59,7 @@ class ModelConfig:
     stride: int = 4
     train_iterations: int = 4
     eval_iterations: int = 6
-    chain: str = "softmax"  # the chained start: "softmax" (correlation's mean offset) or "lk" (alignment.py)
+    chain: str = "softmax"  # the chained start: "softmax" (correlation's mean offset), "lk" (alignment.py) or "both"
     trajectory_degree: int = 0  # > 0: each window's estimates fitted by a polynomial in time (trajectory.py)
 
     def check(self, key: str) -> None:

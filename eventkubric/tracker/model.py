@@ -178,17 +178,26 @@ class EtapStyleTracker(nn.Module):
 
         "lk": the step before's feature patch at xy aligned on this step's features (alignment.py, frame to
         frame as Lucas-Kanade tracks). "softmax": xy moved by the finest level's expected offset against the
-        query's template, re-centred CHAIN_PASSES times.
+        query's template, re-centred CHAIN_PASSES times. "both": each track takes whichever of the two
+        places matches the query's template better there: Lucas-Kanade follows motion the correlation's
+        mean offset shrinks, and the query's match stops the drift that frame-to-frame alignment adds.
         """
         cfg = self.cfg
-        if cfg.chain == "lk":
+        if cfg.chain in ("lk", "both"):
             before = templates([level[:, step - 1:step] for level in pyramid], xy, self.stride)
-            return align([level[:, step:step + 1] for level in pyramid], xy, before, self.stride)
+            aligned = align([level[:, step:step + 1] for level in pyramid], xy, before, self.stride)
+            if cfg.chain == "lk":
+                return aligned
         for _ in range(CHAIN_PASSES):
             corr = correlation([pyramid[0][:, step:step + 1]], xy, template[:, step:step + 1],
                                cfg.corr_radius, self.stride, scale)
             match = match_probabilities(corr, 1, cfg.match_temperature)
             xy = xy + expected_offsets(match, 1, cfg.corr_radius, self.stride)[..., 0, :]
+        if cfg.chain == "both":
+            here, query = pyramid[0][:, step:step + 1], template[:, step:step + 1]
+            aligned_matches_better = ((sample_features(here, aligned, self.stride) * query).sum(-1, keepdim=True)
+                                      > (sample_features(here, xy, self.stride) * query).sum(-1, keepdim=True))
+            return torch.where(aligned_matches_better, aligned, xy)
         return xy
 
     def _smooth(self, coords: torch.Tensor, start: int, num_steps: int, q_t: torch.Tensor,

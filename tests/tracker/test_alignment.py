@@ -52,20 +52,63 @@ def test_a_patch_without_texture_does_not_move():
     assert torch.allclose(found, POINTS)
 
 
+def moving_texture(step: torch.Tensor, steps: int = 6) -> list[torch.Tensor]:
+    """The pyramid [1, steps, DIM, h, w] per level of a smooth map moving by `step` px per step."""
+    before = smooth_map(1)
+    maps = torch.cat([shifted(before, *(step * s).tolist()) for s in range(steps)], dim=1)
+    return [level.reshape(1, steps, *level.shape[1:]) for level in feature_pyramid(maps[0], 3)]
+
+
+def chained(tiny_config, chain: str, levels: list[torch.Tensor], start: torch.Tensor, first_step: int = 1):
+    """`model._chain` of the tiny model with `chain`, matching each track's descriptor at step 0 (cosines)."""
+    from dataclasses import replace
+
+    from eventkubric.tracker.feature_sampling import sample_features, similarity_inputs
+    from eventkubric.tracker.variants import build_tracker
+
+    steps, tracks = start.shape[1:3]
+    model = build_tracker(replace(tiny_config.model, chain=chain, window=steps)).double()
+    query = sample_features(levels[0][:, :1], start[:, :1], 1).expand(1, steps, tracks, -1)
+    levels, template, scale = similarity_inputs(levels, query, True)
+    return model._chain(levels, start.clone(), template, scale, 0, first_step,
+                        torch.zeros(1, tracks, dtype=torch.long))
+
+
+STEP = torch.tensor([1.3, -0.7], dtype=torch.float64)
+START = POINTS[:, :1].expand(1, 6, 3, 2) - torch.tensor([4.0, -2.0], dtype=torch.float64)  # away from the edges
+EXPECTED = START + torch.arange(6, dtype=torch.float64)[None, :, None, None] * STEP
+
+
 def test_the_lk_chained_start_follows_a_texture_moving_step_by_step(tiny_config):
     """`model.chain = "lk"`: each window step starts where the step before's patch aligns, so a map moving
     (1.3, -0.7) px per step is followed from the query, over steps a correlation's neighbourhood would not
     reach from the query's position."""
-    from dataclasses import replace
+    found = chained(tiny_config, "lk", moving_texture(STEP), START)
+    assert torch.allclose(found, EXPECTED, atol=0.15), (found - EXPECTED).abs().max()
 
-    from eventkubric.tracker.variants import build_tracker
 
-    model = build_tracker(replace(tiny_config.model, chain="lk", window=6)).double()
-    step = torch.tensor([1.3, -0.7], dtype=torch.float64)
-    before = smooth_map(1)
-    maps = torch.cat([shifted(before, *(step * s).tolist()) for s in range(6)], dim=1)  # [1, 6, DIM, H, W]
-    levels = [level.reshape(1, 6, *level.shape[1:]) for level in feature_pyramid(maps[0], 3)]
-    start = POINTS[:, :1].expand(1, 6, 3, 2) - torch.tensor([4.0, -2.0], dtype=torch.float64)  # away from the edges
-    found = model._chain(levels, start.clone(), None, 1.0, 0, 1, torch.zeros(1, 3, dtype=torch.long))
-    expected = start + torch.arange(6, dtype=torch.float64)[None, :, None, None] * step
-    assert torch.allclose(found, expected, atol=0.15), (found - expected).abs().max()
+def test_the_combined_start_follows_the_texture_where_the_correlation_alone_lags(tiny_config):
+    """`model.chain = "both"` (the tiny preset's): on a smooth map the query's cosine peak is broad, so the
+    correlation's mean offset alone starts every step ~0.9 px behind; taking Lucas-Kanade's place where it
+    matches the query better keeps within a third of a pixel."""
+    levels = moving_texture(STEP)
+    lagging = (chained(tiny_config, "softmax", levels, START) - EXPECTED).norm(dim=-1).max()
+    combined = (chained(tiny_config, "both", levels, START) - EXPECTED).norm(dim=-1).max()
+    assert lagging > 0.6 and combined < 0.35, (lagging, combined)
+
+
+def test_the_combined_start_takes_whichever_place_matches_the_query_better(tiny_config):
+    """One chained step from the same start: per track, "both" returns the "lk" or the "softmax" place,
+    whichever has the larger cosine with the query's descriptor there."""
+    from eventkubric.tracker.feature_sampling import sample_features
+
+    levels = moving_texture(STEP, steps=2)
+    start = torch.cat([START[:, :2], START[:, :2] + 7.0], dim=2)  # six tracks
+    places = {chain: chained(tiny_config, chain, levels, start) for chain in ("lk", "softmax", "both")}
+    unit = [torch.nn.functional.normalize(level, dim=2) for level in levels]
+    query = torch.nn.functional.normalize(sample_features(levels[0][:, :1], start[:, :1], 1), dim=-1)
+    score = {chain: (sample_features(unit[0][:, 1:], places[chain][:, 1:], 1) * query).sum(-1)
+             for chain in ("lk", "softmax")}
+    expected = torch.where((score["lk"] > score["softmax"])[..., None], places["lk"][:, 1:], places["softmax"][:, 1:])
+    assert (places["lk"] - places["softmax"]).norm(dim=-1).max() > 0.3  # the two places differ
+    assert torch.allclose(places["both"][:, 1:], expected)
