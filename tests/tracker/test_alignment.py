@@ -88,7 +88,7 @@ def test_the_lk_chained_start_follows_a_texture_moving_step_by_step(tiny_config)
 
 
 def test_the_combined_start_follows_the_texture_where_the_correlation_alone_lags(tiny_config):
-    """`model.chain = "both"` (the tiny preset's): on a smooth map the query's cosine peak is broad, so the
+    """`model.chain = "both"`: on a smooth map the query's cosine peak is broad, so the
     correlation's mean offset alone starts every step ~0.9 px behind; taking Lucas-Kanade's place where it
     matches the query better keeps within a third of a pixel."""
     levels = moving_texture(STEP)
