@@ -59,7 +59,7 @@ def moving_texture(step: torch.Tensor, steps: int = 6) -> list[torch.Tensor]:
     return [level.reshape(1, steps, *level.shape[1:]) for level in feature_pyramid(maps[0], 3)]
 
 
-def chained(tiny_config, chain: str, levels: list[torch.Tensor], start: torch.Tensor, first_step: int = 1):
+def chained(tiny_config, chain: str, levels: list[torch.Tensor], start: torch.Tensor) -> torch.Tensor:
     """`model._chain` of the tiny model with `chain`, matching each track's descriptor at step 0 (cosines)."""
     from dataclasses import replace
 
@@ -70,8 +70,7 @@ def chained(tiny_config, chain: str, levels: list[torch.Tensor], start: torch.Te
     model = build_tracker(replace(tiny_config.model, chain=chain, window=steps)).double()
     query = sample_features(levels[0][:, :1], start[:, :1], 1).expand(1, steps, tracks, -1)
     levels, template, scale = similarity_inputs(levels, query, True)
-    return model._chain(levels, start.clone(), template, scale, 0, first_step,
-                        torch.zeros(1, tracks, dtype=torch.long))
+    return model._chain(levels, start.clone(), template, scale, 0, 1, torch.zeros(1, tracks, dtype=torch.long))
 
 
 STEP = torch.tensor([1.3, -0.7], dtype=torch.float64)
