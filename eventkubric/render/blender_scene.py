@@ -18,6 +18,7 @@ from bpy_extras import anim_utils
 
 from eventkubric.config.settings import ENVIRONMENTS
 from eventkubric.errors import AssetError, InputError
+from eventkubric.render.hdri_sun import find_sun, without_sun
 from eventkubric.render.materials import (OBJECT_COORDS_AOV, build_backdrop_emission, build_material,
                                           build_projected_floor)
 from eventkubric.render.surfaces import add_corner_data, build_surface_material, read_surface
@@ -211,13 +212,14 @@ def _load_hdri(path: str | None) -> bpy.types.Image:
     return image
 
 
-def add_environment(scene: bpy.types.Scene, env: EnvironmentSpec, collection) -> None:
+def add_environment(scene: bpy.types.Scene, env: EnvironmentSpec, collection, sun_lamp: bool = False) -> None:
     """Floor and dome (hidden from shadow and diffuse rays so sky light reaches the scene) and the lighting.
 
     Procedural: a sky texture plus a sun lamp. HDRI: the image lights the world and is shown on the dome
     (so every camera ray hits geometry and depth/flow are defined for the backdrop too) and, projected from
     `floor_projection_height`, on the diffuse floor. Each light path meets the sky once: the HDRI dome is
-    seen by camera rays only, every other ray passes it to the world.
+    seen by camera rays only, every other ray passes it to the world. With `sun_lamp`, an HDRI's compact
+    sun lights the scene as a lamp (world_light_image).
     """
     if env.kind not in ENVIRONMENTS:
         raise InputError(f"environment kind '{env.kind}' is unknown; use one of {', '.join(ENVIRONMENTS)}")
@@ -235,7 +237,7 @@ def add_environment(scene: bpy.types.Scene, env: EnvironmentSpec, collection) ->
     if image is not None:
         nodes, links, background = _world_background(scene, env.sky_strength, hdri_map_resolution(image))
         texture = nodes.new("ShaderNodeTexEnvironment")
-        texture.image = image
+        texture.image = world_light_image(scene, image, env) if sun_lamp else image
         coords = nodes.new("ShaderNodeTexCoord")
         mapping = nodes.new("ShaderNodeMapping")
         mapping.vector_type = "VECTOR"
@@ -265,20 +267,51 @@ def add_environment(scene: bpy.types.Scene, env: EnvironmentSpec, collection) ->
     dome.visible_glossy = image is None  # the HDRI dome: camera rays only (above)
 
 
-def _add_sun(scene: bpy.types.Scene, env: EnvironmentSpec) -> None:
+def world_light_image(scene: bpy.types.Scene, image: bpy.types.Image, env: EnvironmentSpec) -> bpy.types.Image:
+    """The image that lights the world: the HDRI itself, or, when it holds a compact sun (hdri_sun.py),
+    the HDRI without it plus a sun lamp in its place. The dome and the floor keep showing the HDRI."""
+    width, height = image.size
+    texels = np.empty(width * height * 4, np.float32)
+    image.pixels.foreach_get(texels)
+    texels = texels.reshape(height, width, 4)
+    sun = find_sun(texels)
+    if sun is None:
+        return image
+    light = bpy.data.images.new(f"{image.name} without sun", width, height, alpha=True, float_buffer=True)
+    light.colorspace_settings.name = image.colorspace_settings.name
+    light.pixels.foreach_set(without_sun(texels, sun).ravel())
+    light.pack()
+    # the world looks the texture up at Rz(rotation) d (the mapping node), so the sun lies at Rz(-rotation)
+    towards = mathutils.Matrix.Rotation(-env.hdri_rotation, 3, "Z") @ mathutils.Vector(sun.direction)
+    strength = max(sun.irradiance_rgb)
+    add_sun_lamp(scene, towards, strength * env.sky_strength, sun.angle,
+                 tuple(c / strength for c in sun.irradiance_rgb))
+    return light
+
+
+def add_sun_lamp(scene: bpy.types.Scene, towards: mathutils.Vector, strength: float, angle: float,
+                 color: tuple[float, float, float] = (1.0, 1.0, 1.0)) -> None:
+    """A sun lamp shining from direction `towards` with irradiance `strength` (W/m^2) and angular diameter
+    `angle` (radians)."""
     light = bpy.data.lights.new("sun", type="SUN")
-    light.energy = env.sun_strength
-    light.angle = math.radians(2.0)
+    light.energy = strength
+    light.angle = angle
+    light.color = color
     sun = bpy.data.objects.new("sun", light)
-    e, a = env.sun_elevation, env.sun_azimuth
-    towards_sun = mathutils.Vector((math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e)))
     sun.rotation_mode = "QUATERNION"
-    sun.rotation_quaternion = towards_sun.to_track_quat("Z", "Y")  # a sun lamp shines along its local -z
+    sun.rotation_quaternion = towards.to_track_quat("Z", "Y")  # a sun lamp shines along its local -z
     scene.collection.objects.link(sun)
 
 
-def build_scene(spec: SceneSpec, traj: Trajectories) -> bpy.types.Scene:
-    """A fresh Blender scene holding camera, objects, floor, dome and lights of one sample."""
+def _add_sun(scene: bpy.types.Scene, env: EnvironmentSpec) -> None:
+    e, a = env.sun_elevation, env.sun_azimuth
+    towards_sun = mathutils.Vector((math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e)))
+    add_sun_lamp(scene, towards_sun, env.sun_strength, math.radians(2.0))
+
+
+def build_scene(spec: SceneSpec, traj: Trajectories, sun_lamp: bool = False) -> bpy.types.Scene:
+    """A fresh Blender scene holding camera, objects, floor, dome and lights of one sample (`sun_lamp`:
+    add_environment)."""
     num_rows = spec.num_frames + 2
     if traj.camera_poses.shape != (num_rows, 4, 4):
         raise InputError(f"camera poses have shape {traj.camera_poses.shape}, expected ({num_rows}, 4, 4) "
@@ -297,7 +330,7 @@ def build_scene(spec: SceneSpec, traj: Trajectories) -> bpy.types.Scene:
     add_camera(scene, spec, traj)
     for k, obj in enumerate(spec.objects):
         add_object(obj, np.asarray(traj.object_poses[k]), scene.collection)
-    add_environment(scene, spec.environment, scene.collection)
+    add_environment(scene, spec.environment, scene.collection, sun_lamp)
     aov = scene.view_layers[0].aovs.add()
     aov.name = OBJECT_COORDS_AOV
     aov.type = "COLOR"

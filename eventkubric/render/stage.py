@@ -51,7 +51,7 @@ def render_sample(spec: SceneSpec, traj: Trajectories, cfg: Config, h5file: h5py
         raise InputError(f"render passes '{passes}' are unknown; use one of {', '.join(RENDER_PASSES)}")
     clock = _Clock()
     with clock("build"):
-        scene = blender_scene.build_scene(spec, traj)  # validates inputs and assets before anything is written
+        scene = blender_scene.build_scene(spec, traj, cfg.render.hdri_sun_lamp)  # validates inputs and assets before anything is written
         size = (spec.camera.width, spec.camera.height)
         device = engine.configure_engine(scene, cfg.render, size, cycles_seed, threads)
         writer = FrameWriter(h5file, spec, traj, cfg.output.compression_level)

@@ -1,0 +1,116 @@
+"""An HDRI's sun as a lamp: the few texels that hold a large share of its light, taken out of the world.
+
+`city.exr` puts 22 % of its light in 6 of its 524,288 texels. Cycles finds them through the world's
+importance map, but at tens of samples per pixel most floor pixels still miss them or catch them only
+through rare paths, so the typical render is darker than its expectation and the denoiser flattens what
+is left (docs/render.md, "The floor's brightness bias"). A sun lamp of the same direction, size and
+irradiance is sampled directly by every shading point, so its light has no heavy tail. The texels it
+replaces are filled with their surroundings, so the world plus the lamp carry the image's light.
+
+Pure numpy on an image's texels (rows bottom-up, as Blender stores them), in the texture's own
+directions: the caller turns them into the world's by the mapping's z rotation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722], np.float32)  # Rec. 709, linear
+# A texel belongs to the sun when it is at least this fraction of the brightest texel's luminance.
+SUN_FRACTION_OF_PEAK = 0.01
+# ... and the sun is taken out only when it is compact and holds a real share of the light: a
+# bright but broad region (an overcast sky, a window) is sampled well by the importance map already.
+MIN_SUN_SHARE = 0.05
+MAX_SUN_SOLID_ANGLE = 0.01  # steradians, ~6.5 deg across; the real sun is 6.8e-5 sr
+
+
+@dataclass(frozen=True)
+class HdriSun:
+    """A sun found in an HDRI, in the texture's directions (z up)."""
+
+    direction: tuple[float, float, float]  # unit vector towards the sun
+    irradiance_rgb: tuple[float, float, float]  # W/m^2 per channel at normal incidence, world strength 1
+    angle: float  # angular diameter, radians
+    share: float  # the sun's share of the image's irradiance over the whole sphere
+    mask: np.ndarray  # [H, W] bool, the texels taken out
+
+
+def texel_solid_angles(height: int, width: int) -> np.ndarray:
+    """[H, 1] solid angle of one equirectangular texel per row (rows bottom-up: row 0 looks down)."""
+    elevation = math.pi * ((np.arange(height) + 0.5) / height - 0.5)
+    return ((2 * math.pi / width) * (math.pi / height) * np.cos(elevation))[:, None]
+
+
+def texel_directions(height: int, width: int) -> np.ndarray:
+    """[H, W, 3] direction of each texel centre as Cycles' equirectangular lookup maps it:
+    u = 0.5 - atan2(y, x) / 2 pi, v = 0.5 + asin(z) / pi."""
+    elevation = math.pi * ((np.arange(height) + 0.5) / height - 0.5)
+    azimuth = math.pi * (1.0 - 2.0 * (np.arange(width) + 0.5) / width)
+    ce = np.cos(elevation)[:, None]
+    return np.stack(np.broadcast_arrays(ce * np.cos(azimuth)[None], ce * np.sin(azimuth)[None],
+                                        np.sin(elevation)[:, None]), -1)
+
+
+def _component(seed: tuple[int, int], candidates: np.ndarray) -> np.ndarray:
+    """The texels of `candidates` 4-connected to `seed`, wrapping around in azimuth."""
+    height, width = candidates.shape
+    mask = np.zeros_like(candidates)
+    stack = [seed]
+    while stack:
+        r, c = stack.pop()
+        if mask[r, c] or not candidates[r, c]:
+            continue
+        mask[r, c] = True
+        stack.extend((rr, cc % width) for rr, cc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1))
+                     if 0 <= rr < height)
+    return mask
+
+
+def _ring(mask: np.ndarray, width: int = 2) -> np.ndarray:
+    """Texels within `width` of the mask (wrapping in azimuth) and not in it."""
+    grown = mask.copy()
+    for _ in range(width):
+        step = grown.copy()
+        step[1:] |= grown[:-1]
+        step[:-1] |= grown[1:]
+        step |= np.roll(grown, 1, axis=1) | np.roll(grown, -1, axis=1)
+        grown = step
+    return grown & ~mask
+
+
+def find_sun(texels: np.ndarray) -> HdriSun | None:
+    """The sun of an HDRI given its texels [H, W, 3 or 4] (linear, rows bottom-up), or None when its
+    brightest spot is not compact and bright enough to be worth a lamp."""
+    rgb = np.asarray(texels, np.float64)[..., :3]
+    height, width = rgb.shape[:2]
+    luminance = rgb @ LUMINANCE
+    omega = texel_solid_angles(height, width)
+    total = float((luminance * omega).sum())
+    if not np.isfinite(total) or total <= 0:
+        return None
+    peak = np.unravel_index(int(np.argmax(luminance)), luminance.shape)
+    mask = _component(peak, luminance >= SUN_FRACTION_OF_PEAK * luminance[peak])
+    solid_angle = float((omega * mask).sum())
+    if solid_angle > MAX_SUN_SOLID_ANGLE:
+        return None
+    fill = np.median(rgb[_ring(mask)], axis=0)
+    excess = np.clip(rgb - fill, 0.0, None) * mask[..., None]
+    power_rgb = (excess * omega[..., None]).sum((0, 1))
+    share = float(power_rgb @ LUMINANCE) / total
+    if share < MIN_SUN_SHARE:
+        return None
+    weights = (excess @ LUMINANCE) * omega
+    direction = (texel_directions(height, width) * weights[..., None]).sum((0, 1))
+    direction /= np.linalg.norm(direction)
+    angle = 2.0 * math.acos(max(-1.0, 1.0 - solid_angle / (2 * math.pi)))  # a cap of that solid angle
+    return HdriSun(tuple(float(v) for v in direction), tuple(float(v) for v in power_rgb), angle, share, mask)
+
+
+def without_sun(texels: np.ndarray, sun: HdriSun) -> np.ndarray:
+    """The texels with the sun's replaced by the median of the texels around it."""
+    out = np.array(texels, np.float32, copy=True)
+    out[sun.mask, :3] = np.median(out[_ring(sun.mask), :3], axis=0)
+    return out
