@@ -20,7 +20,7 @@ $(VENV)/.installed: requirements.lock pyproject.toml
 	touch $@
 
 test: install
-	OMP_NUM_THREADS=2 $(PY) -m pytest -q
+	OMP_NUM_THREADS=2 $(PY) -m pytest -q -n 2 --dist loadfile  # one worker per core; a file's tests share a worker
 
 test-all: install
 	$(PY) -m pytest -q -m "slow or not slow"

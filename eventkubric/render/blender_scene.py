@@ -18,7 +18,7 @@ from bpy_extras import anim_utils
 
 from eventkubric.config.settings import ENVIRONMENTS
 from eventkubric.errors import AssetError, InputError
-from eventkubric.render.hdri_sun import find_sun, without_sun
+from eventkubric.render.hdri_sun import find_suns, without_suns
 from eventkubric.render.materials import (OBJECT_COORDS_AOV, build_backdrop_emission, build_material,
                                           build_projected_floor)
 from eventkubric.render.surfaces import add_corner_data, build_surface_material, read_surface
@@ -268,24 +268,25 @@ def add_environment(scene: bpy.types.Scene, env: EnvironmentSpec, collection, su
 
 
 def world_light_image(scene: bpy.types.Scene, image: bpy.types.Image, env: EnvironmentSpec) -> bpy.types.Image:
-    """The image that lights the world: the HDRI itself, or, when it holds a compact sun (hdri_sun.py),
-    the HDRI without it plus a sun lamp in its place. The dome and the floor keep showing the HDRI."""
+    """The image that lights the world: the HDRI itself, or, when it holds compact suns (hdri_sun.py),
+    the HDRI without them plus a sun lamp for each. The dome and the floor keep showing the HDRI."""
     width, height = image.size
     texels = np.empty(width * height * 4, np.float32)
     image.pixels.foreach_get(texels)
     texels = texels.reshape(height, width, 4)
-    sun = find_sun(texels)
-    if sun is None:
+    suns = find_suns(texels)
+    if not suns:
         return image
-    light = bpy.data.images.new(f"{image.name} without sun", width, height, alpha=True, float_buffer=True)
+    light = bpy.data.images.new(f"{image.name} without suns", width, height, alpha=True, float_buffer=True)
     light.colorspace_settings.name = image.colorspace_settings.name
-    light.pixels.foreach_set(without_sun(texels, sun).ravel())
+    light.pixels.foreach_set(without_suns(texels, suns).ravel())
     light.pack()
-    # the world looks the texture up at Rz(rotation) d (the mapping node), so the sun lies at Rz(-rotation)
-    towards = mathutils.Matrix.Rotation(-env.hdri_rotation, 3, "Z") @ mathutils.Vector(sun.direction)
-    strength = max(sun.irradiance_rgb)
-    add_sun_lamp(scene, towards, strength * env.sky_strength, sun.angle,
-                 tuple(c / strength for c in sun.irradiance_rgb))
+    # the world looks the texture up at Rz(rotation) d (the mapping node), so a sun lies at Rz(-rotation)
+    turn = mathutils.Matrix.Rotation(-env.hdri_rotation, 3, "Z")
+    for sun in suns:
+        strength = max(sun.irradiance_rgb)
+        add_sun_lamp(scene, turn @ mathutils.Vector(sun.direction), strength * env.sky_strength, sun.angle,
+                     tuple(c / strength for c in sun.irradiance_rgb))
     return light
 
 

@@ -1,11 +1,12 @@
-"""An HDRI's sun as a lamp: the few texels that hold a large share of its light, taken out of the world.
+"""An HDRI's suns as lamps: the few texels that hold a large share of its light, taken out of the world.
 
 `city.exr` puts 22 % of its light in 6 of its 524,288 texels. Cycles finds them through the world's
 importance map, but at tens of samples per pixel most floor pixels still miss them or catch them only
 through rare paths, so the typical render is darker than its expectation and the denoiser flattens what
 is left (docs/render.md, "The floor's brightness bias"). A sun lamp of the same direction, size and
 irradiance is sampled directly by every shading point, so its light has no heavy tail. The texels it
-replaces are filled with their surroundings, so the world plus the lamp carry the image's light.
+replaces are filled with their surroundings, so the world plus the lamps carry the image's light. Some
+HDRIs hold several such spots (interior.exr two, night.exr its street lamps): each gets a lamp.
 
 Pure numpy on an image's texels (rows bottom-up, as Blender stores them), in the texture's own
 directions: the caller turns them into the world's by the mapping's z rotation.
@@ -19,22 +20,25 @@ from dataclasses import dataclass
 import numpy as np
 
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722], np.float32)  # Rec. 709, linear
-# A texel belongs to the sun when it is at least this fraction of the brightest texel's luminance.
+# A texel belongs to a sun when it is at least this fraction of the brightest texel's luminance.
 SUN_FRACTION_OF_PEAK = 0.01
-# ... and the sun is taken out only when it is compact and holds a real share of the light: a
-# bright but broad region (an overcast sky, a window) is sampled well by the importance map already.
-MIN_SUN_SHARE = 0.05
-MAX_SUN_SOLID_ANGLE = 0.01  # steradians, ~6.5 deg across; the real sun is 6.8e-5 sr
+# ... and such a connected spot becomes a lamp only when it is compact and holds a real share of the light:
+# a bright but broad region (an overcast sky, a window) is sampled well by the importance map already, and
+# a lamp is a disc, so only a spot of a few texels keeps its shape as one.
+MIN_SUN_SHARE = 0.02
+MAX_SUN_SOLID_ANGLE = 0.002  # steradians, ~2.9 deg across; the real sun is 6.8e-5 sr
+MAX_SUNS = 4  # interior.exr has two such spots, night.exr four (its street lamps)
+SPOTS_EXAMINED = 16  # bright spots looked at, brightest first
 
 
 @dataclass(frozen=True)
 class HdriSun:
-    """A sun found in an HDRI, in the texture's directions (z up)."""
+    """A sun (a compact bright spot) found in an HDRI, in the texture's directions (z up)."""
 
     direction: tuple[float, float, float]  # unit vector towards the sun
     irradiance_rgb: tuple[float, float, float]  # W/m^2 per channel at normal incidence, world strength 1
     angle: float  # angular diameter, radians
-    share: float  # the sun's share of the image's irradiance over the whole sphere
+    share: float  # the sun's share of the image's light (luminance over the whole sphere)
     mask: np.ndarray  # [H, W] bool, the texels taken out
 
 
@@ -81,18 +85,33 @@ def _ring(mask: np.ndarray, width: int = 2) -> np.ndarray:
     return grown & ~mask
 
 
-def find_sun(texels: np.ndarray) -> HdriSun | None:
-    """The sun of an HDRI given its texels [H, W, 3 or 4] (linear, rows bottom-up), or None when its
-    brightest spot is not compact and bright enough to be worth a lamp."""
+def find_suns(texels: np.ndarray) -> list[HdriSun]:
+    """The suns of an HDRI given its texels [H, W, 3 or 4] (linear, rows bottom-up), brightest first: each
+    a connected spot of texels >= SUN_FRACTION_OF_PEAK of the brightest, compact and holding at least
+    MIN_SUN_SHARE of the light. Empty when there is none (a studio's broad softboxes, an overcast sky)."""
     rgb = np.asarray(texels, np.float64)[..., :3]
     height, width = rgb.shape[:2]
     luminance = rgb @ LUMINANCE
     omega = texel_solid_angles(height, width)
     total = float((luminance * omega).sum())
     if not np.isfinite(total) or total <= 0:
-        return None
-    peak = np.unravel_index(int(np.argmax(luminance)), luminance.shape)
-    mask = _component(peak, luminance >= SUN_FRACTION_OF_PEAK * luminance[peak])
+        return []
+    candidates = luminance >= SUN_FRACTION_OF_PEAK * luminance.max()
+    suns: list[HdriSun] = []
+    for _ in range(SPOTS_EXAMINED):
+        if len(suns) == MAX_SUNS or not candidates.any():
+            break
+        peak = np.unravel_index(int(np.argmax(np.where(candidates, luminance, -np.inf))), luminance.shape)
+        mask = _component(peak, candidates)
+        candidates &= ~mask
+        sun = _as_sun(rgb, mask, omega, total)
+        if sun is not None:
+            suns.append(sun)
+    return suns
+
+
+def _as_sun(rgb: np.ndarray, mask: np.ndarray, omega: np.ndarray, total: float) -> HdriSun | None:
+    """The lamp that carries the light of the spot `mask` above its surroundings, if it is one."""
     solid_angle = float((omega * mask).sum())
     if solid_angle > MAX_SUN_SOLID_ANGLE:
         return None
@@ -103,14 +122,15 @@ def find_sun(texels: np.ndarray) -> HdriSun | None:
     if share < MIN_SUN_SHARE:
         return None
     weights = (excess @ LUMINANCE) * omega
-    direction = (texel_directions(height, width) * weights[..., None]).sum((0, 1))
+    direction = (texel_directions(*mask.shape) * weights[..., None]).sum((0, 1))
     direction /= np.linalg.norm(direction)
     angle = 2.0 * math.acos(max(-1.0, 1.0 - solid_angle / (2 * math.pi)))  # a cap of that solid angle
     return HdriSun(tuple(float(v) for v in direction), tuple(float(v) for v in power_rgb), angle, share, mask)
 
 
-def without_sun(texels: np.ndarray, sun: HdriSun) -> np.ndarray:
-    """The texels with the sun's replaced by the median of the texels around it."""
+def without_suns(texels: np.ndarray, suns: list[HdriSun]) -> np.ndarray:
+    """The texels with each sun's replaced by the median of the texels around it."""
     out = np.array(texels, np.float32, copy=True)
-    out[sun.mask, :3] = np.median(out[_ring(sun.mask), :3], axis=0)
+    for sun in suns:
+        out[sun.mask, :3] = np.median(out[_ring(sun.mask), :3], axis=0)
     return out

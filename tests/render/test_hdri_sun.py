@@ -1,4 +1,4 @@
-"""An HDRI's compact sun found, taken out of the image and handed to a lamp with its light (issue 37).
+"""An HDRI's compact suns found, taken out of the image and handed to lamps with their light (issue 37).
 
 The expected direction and solid angles are written here from the equirectangular layout (texel
 (r, c) spans elevations asin-exact and azimuths pi (1 - 2 u)), not from the module's helpers.
@@ -11,9 +11,9 @@ import math
 import numpy as np
 import pytest
 
-from eventkubric.render.hdri_sun import LUMINANCE, find_sun, without_sun
+from eventkubric.render.hdri_sun import LUMINANCE, find_suns, without_suns
 
-H, W = 64, 128
+H, W = 128, 256
 
 
 def sky(value: float = 0.5) -> np.ndarray:
@@ -35,49 +35,52 @@ def irradiance(texels: np.ndarray) -> float:
     return float(sum((texels[r, :, :3] @ LUMINANCE).sum() * exact_solid_angle(r) for r in range(H)))
 
 
-def with_sun(rows=(44, 45), cols=(20, 21), value=5000.0) -> np.ndarray:
-    texels = sky()
+def with_sun(rows=(100, 101), cols=(40, 41), value=5000.0, texels=None) -> np.ndarray:
+    texels = sky() if texels is None else texels
     texels[rows[0]:rows[1] + 1, cols[0]:cols[1] + 1, :3] = value
     return texels
 
 
 def test_a_compact_sun_is_found_at_its_direction_with_its_light():
     texels = with_sun()
-    sun = find_sun(texels)
-    assert sun is not None and sun.mask.sum() == 4
-    elevation, azimuth = math.pi * (45 / H - 0.5), math.pi * (1 - 2 * 21 / W)  # the 2x2 block spans rows 44-46, columns 20-22
+    (sun,) = find_suns(texels)
+    assert sun.mask.sum() == 4
+    # texel rows 100-101 span elevations pi (100/H - 0.5) .. pi (102/H - 0.5); columns 40-41 likewise
+    elevation, azimuth = math.pi * (101 / H - 0.5), math.pi * (1 - 2 * 41 / W)
     expected = (math.cos(elevation) * math.cos(azimuth), math.cos(elevation) * math.sin(azimuth), math.sin(elevation))
     assert math.degrees(math.acos(min(1.0, float(np.dot(sun.direction, expected))))) < 0.5
-    fill = float(np.median(texels[42:48, 18:24, 0][~sun.mask[42:48, 18:24]]))
-    light = sum(2 * (5000.0 - fill) * exact_solid_angle(r) for r in (44, 45))
+    fill = float(np.median(texels[98:104, 38:44, 0][~sun.mask[98:104, 38:44]]))
+    light = sum(2 * (5000.0 - fill) * exact_solid_angle(r) for r in (100, 101))
     assert sun.irradiance_rgb == pytest.approx((light,) * 3, rel=2e-3)
-    assert math.pi * (sun.angle / 2) ** 2 == pytest.approx(sum(2 * exact_solid_angle(r) for r in (44, 45)), rel=0.01)
+    assert math.pi * (sun.angle / 2) ** 2 == pytest.approx(sum(2 * exact_solid_angle(r) for r in (100, 101)), rel=0.01)
 
 
-def test_the_world_without_its_sun_plus_the_lamp_holds_the_image_light():
-    texels = with_sun()
-    sun = find_sun(texels)
-    rest = without_sun(texels, sun)
-    assert rest[..., :3].max() < 1.0  # the sun's texels hold sky now
-    lamp = float(np.dot(sun.irradiance_rgb, LUMINANCE))
-    assert irradiance(rest) + lamp == pytest.approx(irradiance(texels), rel=2e-3)
-    assert sun.share == pytest.approx(lamp / irradiance(texels), rel=2e-3)
-    assert np.array_equal(rest[~sun.mask], texels[~sun.mask])
+def test_the_world_without_its_suns_plus_the_lamps_holds_the_image_light():
+    texels = with_sun(texels=with_sun(rows=(80, 80), cols=(200, 201), value=3000.0))
+    suns = find_suns(texels)
+    assert [int(s.mask.sum()) for s in suns] == [4, 2]  # brightest first, each its own lamp
+    rest = without_suns(texels, suns)
+    assert rest[..., :3].max() < 1.0  # the suns' texels hold sky now
+    lamps = sum(float(np.dot(s.irradiance_rgb, LUMINANCE)) for s in suns)
+    assert irradiance(rest) + lamps == pytest.approx(irradiance(texels), rel=2e-3)
+    assert sum(s.share for s in suns) == pytest.approx(lamps / irradiance(texels), rel=2e-3)
+    outside = ~(suns[0].mask | suns[1].mask)
+    assert np.array_equal(rest[outside], texels[outside])
 
 
 def test_a_sun_on_the_seam_is_one_sun():
     texels = sky()
-    texels[40:42, [W - 1, 0], :3] = 5000.0  # the azimuth seam wraps
-    sun = find_sun(texels)
-    assert sun is not None and sun.mask.sum() == 4
+    texels[90:92, [W - 1, 0], :3] = 5000.0  # the azimuth seam wraps
+    (sun,) = find_suns(texels)
+    assert sun.mask.sum() == 4
     assert sun.direction[0] < -0.5 and abs(sun.direction[1]) < 0.05  # u = 0 and 1 look along -x
 
 
 @pytest.mark.parametrize("case", ["no sun", "dim", "broad"])
-def test_no_lamp_where_the_brightest_spot_is_no_compact_sun(case):
+def test_no_lamp_where_the_bright_spots_are_no_compact_suns(case):
     texels = sky()
     if case == "dim":  # compact but a small share of the light
-        texels[44, 20, :3] = 20.0
-    if case == "broad":  # bright, but a quarter of the upper sky: the importance map samples it well
-        texels[40:60, 0:32, :3] = 50.0
-    assert find_sun(texels) is None
+        texels[100, 40, :3] = 20.0
+    if case == "broad":  # bright, but a large patch of the upper sky: the importance map samples it well
+        texels[90:110, 0:32, :3] = 50.0
+    assert find_suns(texels) == []
