@@ -25,9 +25,9 @@ SUN_FRACTION_OF_PEAK = 0.01
 # ... and such a connected spot becomes a lamp only when it is compact and holds a real share of the light:
 # a bright but broad region (an overcast sky, a window) is sampled well by the importance map already, and
 # a lamp is a disc, so only a spot of a few texels keeps its shape as one.
-MIN_SUN_SHARE = 0.02
+MIN_SUN_SHARE = 0.05  # a lamp costs ~10 % more CPU per sample: sunset.exr's 2.3 % spot is not worth one
 MAX_SUN_SOLID_ANGLE = 0.002  # steradians, ~2.9 deg across; the real sun is 6.8e-5 sr
-MAX_SUNS = 4  # interior.exr has two such spots, night.exr four (its street lamps)
+MAX_SUNS = 4  # of the bundled HDRIs, interior.exr has two such spots and night.exr three (street lamps)
 SPOTS_EXAMINED = 16  # bright spots looked at, brightest first
 
 
