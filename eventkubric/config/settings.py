@@ -68,8 +68,9 @@ class RenderConfig:
     transparent_bounces: int = 8
     denoise_prefilter: str = "accurate"  # OIDN's cleaning of its albedo/normal guides: accurate | fast | none
     denoise_quality: str = "high"  # OIDN's network size: high | balanced | fast
-    # an HDRI's compact sun lit by a sun lamp instead of its few texels (render/hdri_sun.py), which lets
-    # fewer samples converge on a sunlit floor (docs/render.md); off: as before the option existed
+    # an HDRI's compact bright spots (a sun, lamps) lit by sun lamps instead of their few texels
+    # (render/hdri_sun.py), which lets fewer samples converge on a sunlit floor (docs/render.md); off: as
+    # before the option existed
     hdri_sun_lamp: bool = False
 
     def check(self, key: str) -> None:

@@ -219,7 +219,7 @@ def add_environment(scene: bpy.types.Scene, env: EnvironmentSpec, collection, su
     (so every camera ray hits geometry and depth/flow are defined for the backdrop too) and, projected from
     `floor_projection_height`, on the diffuse floor. Each light path meets the sky once: the HDRI dome is
     seen by camera rays only, every other ray passes it to the world. With `sun_lamp`, an HDRI's compact
-    sun lights the scene as a lamp (world_light_image).
+    suns light the scene as lamps (world_light_image).
     """
     if env.kind not in ENVIRONMENTS:
         raise InputError(f"environment kind '{env.kind}' is unknown; use one of {', '.join(ENVIRONMENTS)}")
