@@ -40,6 +40,7 @@ class HdriSun:
     angle: float  # angular diameter, radians
     share: float  # the sun's share of the image's light (luminance over the whole sphere)
     mask: np.ndarray  # [H, W] bool, the texels taken out
+    fill: tuple[float, float, float]  # what they hold without the sun: the median of the texels around them
 
 
 def texel_solid_angles(height: int, width: int) -> np.ndarray:
@@ -125,12 +126,13 @@ def _as_sun(rgb: np.ndarray, mask: np.ndarray, omega: np.ndarray, total: float) 
     direction = (texel_directions(*mask.shape) * weights[..., None]).sum((0, 1))
     direction /= np.linalg.norm(direction)
     angle = 2.0 * math.acos(max(-1.0, 1.0 - solid_angle / (2 * math.pi)))  # a cap of that solid angle
-    return HdriSun(tuple(float(v) for v in direction), tuple(float(v) for v in power_rgb), angle, share, mask)
+    return HdriSun(tuple(float(v) for v in direction), tuple(float(v) for v in power_rgb), angle, share, mask,
+                   tuple(float(v) for v in fill))
 
 
 def without_suns(texels: np.ndarray, suns: list[HdriSun]) -> np.ndarray:
-    """The texels with each sun's replaced by the median of the texels around it."""
+    """The texels with each sun's replaced by its fill: the light its lamp does not carry."""
     out = np.array(texels, np.float32, copy=True)
     for sun in suns:
-        out[sun.mask, :3] = np.median(out[_ring(sun.mask), :3], axis=0)
+        out[sun.mask, :3] = sun.fill
     return out
