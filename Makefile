@@ -20,7 +20,7 @@ $(VENV)/.installed: requirements.lock pyproject.toml
 	touch $@
 
 test: install
-	OMP_NUM_THREADS=2 $(PY) -m pytest -q -n 2 --dist loadfile  # one worker per core; a file's tests share a worker
+	OMP_NUM_THREADS=2 $(PY) -m pytest -q -n 2 --dist loadfile --no-loadscope-reorder  # one worker per core; a file's tests share a worker; slow files first (tests/conftest.py)
 
 test-all: install
 	$(PY) -m pytest -q -m "slow or not slow"

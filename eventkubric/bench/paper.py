@@ -84,7 +84,8 @@ def simulate_first_frames(cfg: Config, key: SampleKey, frames: int,
 def make_clip(folder: Path, frames: int, key: SampleKey = SampleKey(SEED, 0), cfg: Config | None = None) -> dict:
     """Sample `key`'s first `frames` frames (the paper sample's by default) through the rest of the chain,
     in this process set up as a gen worker is; leaves `folder`/work.h5 and `folder`/packed.h5."""
-    apply_worker_environment(len(os.sched_getaffinity(0)))
+    cores = len(os.sched_getaffinity(0))
+    apply_worker_environment(cores)
     cfg = copy.deepcopy(load_config(PRESET) if cfg is None else cfg)
     cfg.dataset.seed = key.seed
     clock = StageClock()
@@ -94,7 +95,7 @@ def make_clip(folder: Path, frames: int, key: SampleKey = SampleKey(SEED, 0), cf
     with h5py.File(folder / "work.h5", "w") as h5:
         attrs = sample_attrs(key, cfg, 0, "train", json.dumps(cfg.to_dict(), sort_keys=True))
         render = Render(h5)
-        run_chain([render, *tracks_to_pack(h5, packed, attrs, clock=clock)], simulated, cfg, key, clock)
+        run_chain([render, *tracks_to_pack(h5, packed, attrs, clock=clock, cores=cores)], simulated, cfg, key, clock)
     cpu, peak = _usage(resource.RUSAGE_SELF)
     return {"wall_s": round(time.perf_counter() - start, 1), "cpu_s": round(cpu - cpu_before, 1),
             "peak_memory_bytes": peak, "stage_wall_s": {k: round(v, 3) for k, v in clock.timings.items()},

@@ -8,8 +8,8 @@ first F frames (`paper.simulate_first_frames`, as `bench steps` does), then rend
 events and pack — and reported per draw and as median / p90 / worst:
 - render process-CPU seconds per frame (frames after the first: the first also builds and syncs);
 - the whole sample's CPU seconds and its wall time on 2 cores, a PROJECTION (render: the first frame
-  as measured plus the steady rate for the others; upsample and events by intervals), assuming both
-  cores busy throughout;
+  as measured plus the steady rate for the others; upsample and events by intervals): the render's and
+  the upsampler's CPU spread over both cores, the other stages at their measured wall (`projected_wall_s`);
 - frame 0 against a pure render of it (`REFERENCE_SAMPLES`, adaptive sampling off): sRGB PSNR and the
   floor's mean brightness ratio (`image_bias`);
 - events per frame interval, and the packed file's stored bytes per frame by dataset (events: bytes per
@@ -83,6 +83,18 @@ def scene_facts(cfg: Config, key: SampleKey, work: h5py.File) -> dict:
             "object_share": round(float((read_frames(work[SEGMENTATION.key], 0) > 0).mean()), 3)}
 
 
+SPREAD_STAGES = ("render", "upsample")  # keep every core busy: Blender's threads; the upsampler's lanes
+
+
+def projected_wall_s(stage_cpu_s: dict[str, float], wall_s: float, stage_wall_s: dict[str, float]) -> float:
+    """Wall seconds of one sample made alone on CORES cores, from its projected stage times: SPREAD_STAGES
+    take their CPU over the cores, the others (scene, simulate, tracks, events, pack: one core each) their
+    own wall time. Dividing all CPU by the cores had projected seed 11 at 38.8 min when it took 46.2
+    (measured end to end with the upsampler on one core, docs/pipeline.md)."""
+    spread = sum(stage_cpu_s.get(stage, 0.0) for stage in SPREAD_STAGES)
+    return spread / CORES + wall_s - sum(stage_wall_s.get(stage, 0.0) for stage in SPREAD_STAGES)
+
+
 def measure_draw(cfg: Config, key: SampleKey, frames: int, folder: Path, reference_samples: int) -> dict:
     """One draw: its clip through the chain, frame 0 against the pure render, the projections."""
     full = cfg.render.num_frames
@@ -96,11 +108,16 @@ def measure_draw(cfg: Config, key: SampleKey, frames: int, folder: Path, referen
     by_stage = project(measured, frames, full)
     render_cpu = measured["stage_cpu_s"]["render"] + steady * (full - frames)
     cpu = by_stage["cpu_s"] - by_stage["stage_cpu_s"]["render"] + render_cpu
+    stage_cpu = {**by_stage["stage_cpu_s"], "render": render_cpu}
+    wall = projected_wall_s(stage_cpu, by_stage["wall_s"], by_stage["stage_wall_s"])
     intervals = max(frames - 1, 1)
     per_frame = stored_per_frame(folder / "packed.h5", frames)
     return {"seed": key.seed, "index": key.index, **facts, "render_cpu_s_per_frame": steady,
             "render_cpu_s_first_frame": round(measured["stage_cpu_s"]["render"] - steady * (frames - 1), 1),
-            "projected_cpu_s": round(cpu, 1), "projected_wall_min_2_cores": round(cpu / CORES / 60, 1),
+            "projected_cpu_s": round(cpu, 1),
+            "projected_stage_cpu_s": {stage: round(seconds, 1) for stage, seconds in stage_cpu.items()},
+            "projected_stage_wall_s": by_stage["stage_wall_s"],
+            "projected_wall_min_2_cores": round(wall / 60, 1),
             **image_scores(rgb, radiance, ref[RGB.name], ref[RADIANCE.name], mask),
             "events_per_interval": round(measured["num_events"] / intervals),
             "stored_bytes_per_frame": per_frame,

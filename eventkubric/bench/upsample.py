@@ -4,12 +4,17 @@ Quality: a smoke scene is rendered at 2x the frame rate; every odd frame is drop
 interpolator from its neighbours (`evaluate_interpolators`). Throughput: the first interval of a
 paper-length clip of a smoke scene is rendered at 256^2 and 512^2 at the smoke preset's rate and streamed through `upsample_frames` with each interpolator; the figure
 is interpolated frames per second, measured side by side in the same run, plus RIFE's cost per network
-pass. Rendering time is excluded from every figure.
+pass. Lanes: a 5-frame clip of the same kind streamed by the paper preset's interpolator with one
+interval at a time and with one per core (`upsample_frames(lanes=...)`, as gen runs it), alternating,
+their wall-time ratio and whether the two streams are bit-identical. Rendering time is excluded from
+every figure.
 """
 
 from __future__ import annotations
 
 import copy
+import hashlib
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -86,6 +91,36 @@ def throughput(cfg: Config, folder: Path, size: int) -> dict[str, float]:
     return result
 
 
+def _timed_stream(frames: h5py.Group, cfg: Config, lanes: int) -> tuple[float, str]:
+    """(wall seconds, sha256 of every (t, frame)) of the whole stream with `lanes` intervals at once."""
+    digest, start = hashlib.sha256(), time.perf_counter()
+    for t_us, image in upsample_frames(frames, cfg, lanes=lanes):
+        digest.update(np.int64(t_us).tobytes() + image.tobytes())
+    return time.perf_counter() - start, digest.hexdigest()
+
+
+def lanes_speedup(cfg: Config, folder: Path, size: int, repeats: int = 2) -> dict:
+    """One interval at a time against one per core, on a 5-frame clip moving as a paper clip's frames do,
+    with the paper preset's interpolator; the best of `repeats` alternating runs of each."""
+    cores = len(os.sched_getaffinity(0))
+    run_cfg = copy.deepcopy(cfg)
+    run_cfg.upsample = copy.deepcopy(load_config("eventkubric").upsample)
+    path = folder / f"lanes_{size}.h5"
+    render_frames(cfg, path, size, num_frames=5, fps=cfg.render.fps, samples=4,
+                  clip_frames=load_config("eventkubric").render.num_frames)
+    seconds: dict[int, list[float]] = {1: [], cores: []}
+    digests: set[str] = set()
+    with h5py.File(path) as f:
+        for _ in range(repeats):
+            for lanes in seconds:
+                wall, digest = _timed_stream(f["frames"], run_cfg, lanes)
+                seconds[lanes].append(wall)
+                digests.add(digest)
+    one, many = min(seconds[1]), min(seconds[cores])
+    return {"lanes": cores, "interpolator": run_cfg.upsample.interpolator, "one_lane_s": round(one, 2),
+            "all_lanes_s": round(many, 2), "speedup": round(one / many, 2), "bit_identical": len(digests) == 1}
+
+
 def run_benchmark(quick: bool = False) -> dict:
     cfg = load_config("smoke")
     result: dict = {"device": str(torch_device(cfg.upsample.device, "upsample.device")),
@@ -108,4 +143,6 @@ def run_benchmark(quick: bool = False) -> dict:
         for size in (256,) if quick else (256, 512):
             for key, value in throughput(cfg, folder, size).items():
                 result[f"speed_{size}_{key}"] = value
+        for key, value in lanes_speedup(cfg, folder, 64 if quick else 512, repeats=1 if quick else 2).items():
+            result[f"lanes_{key}"] = value
     return result

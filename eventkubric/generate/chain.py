@@ -189,12 +189,13 @@ class Render:
 class Upsample:
     """Passes on the lazy (t_us, linear radiance) stream; the event stage pulls it, `clock` times it.
 
-    With `h5`, the stream's motion record (`MotionTally.attrs`) is written into its attrs when it ends."""
+    With `h5`, the stream's motion record (`MotionTally.attrs`) is written into its attrs when it ends;
+    `lanes`: intervals interpolated at once (`upsample_frames`; the bytes do not depend on it)."""
 
     name = "upsample"
 
-    def __init__(self, clock: StageClock | None = None, h5: h5py.File | None = None):
-        self.clock, self.h5 = clock, h5
+    def __init__(self, clock: StageClock | None = None, h5: h5py.File | None = None, lanes: int = 1):
+        self.clock, self.h5, self.lanes = clock, h5, lanes
 
     def run(self, frames: Mapping[str, Any], cfg: Config, rng: np.random.Generator) -> TimedStream:
         from eventkubric.upsample.stream import read_timestamps
@@ -206,7 +207,7 @@ class Upsample:
         from eventkubric.upsample.schedule import MotionTally
 
         tally = None if self.h5 is None else MotionTally(cfg.upsample.max_motion_px)
-        yield from upsample_frames(frames, cfg, tally)
+        yield from upsample_frames(frames, cfg, tally, self.lanes)
         if tally is not None:
             self.h5.attrs.update(tally.attrs())
 
@@ -274,9 +275,10 @@ def scene_to_render(h5: h5py.File, threads: int = 0, progress: SampleProgress | 
 
 
 def tracks_to_pack(h5: h5py.File, target: Path, attrs: dict[str, Any], events_device: str = "auto",
-                   clock: StageClock | None = None) -> list[Stage]:
-    """Stages 4-7 on the rendered frames of `h5`; `attrs` are the sample's own (index, seed, ...)."""
-    return [Tracks(), Upsample(clock, h5), Events(h5, events_device), Pack(h5, target, attrs)]
+                   clock: StageClock | None = None, cores: int = 1) -> list[Stage]:
+    """Stages 4-7 on the rendered frames of `h5`; `attrs` are the sample's own (index, seed, ...); `cores`:
+    the worker's share, which the upsampler fills with as many intervals at once."""
+    return [Tracks(), Upsample(clock, h5, max(1, cores)), Events(h5, events_device), Pack(h5, target, attrs)]
 
 
 def run_chain(stages: Iterable[Stage], value: Any, cfg: Config, key: SampleKey,

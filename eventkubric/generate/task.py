@@ -104,7 +104,7 @@ def build_sample(job: SampleJob, seed: int, attempt: int, work: Path) -> tuple[P
     with h5py.File(work / "work.h5", "w") as h5:
         attrs = sample_attrs(key, cfg, attempt, job.split, settings)
         stages = [*scene_to_render(h5, job.threads, progress),
-                  *tracks_to_pack(h5, packed, attrs, job.runtime.events.device, clock)]
+                  *tracks_to_pack(h5, packed, attrs, job.runtime.events.device, clock, job.threads)]
         run_chain(stages, key, cfg, key, clock)
     progress.finish(clock.timings, clock.cpu)
     with h5py.File(packed, "r+") as out:

@@ -2,20 +2,26 @@
 
 Only two rendered frames (the ends of the current interval) and one batch of interpolated frames are held
 at a time, so memory does not grow with the number of frames or sub-frames; the events stage consumes the
-stream as it comes.
+stream as it comes. With `lanes` > 1 (gen: the worker's share of the cores), that many intervals are
+interpolated at once, each whole by its own interpolator on `upsample.threads` torch threads, so a
+sample's bytes do not depend on the lanes; the stream then holds up to `lanes` intervals' frames.
 """
 
 from __future__ import annotations
 
+from collections import deque
+from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any, Iterator, Mapping
 
 import numpy as np
 
+from eventkubric.config.devices import torch_device
 from eventkubric.config.settings import Config
 from eventkubric.errors import InputError
 from eventkubric.upsample.interpolators import FramePair, Interpolator
 from eventkubric.upsample.registry import make_interpolator
 from eventkubric.upsample.schedule import MotionTally, motion_map, subframe_count, subframe_times
+from eventkubric.upsample.threads import torch_threads
 
 REQUIRED = ("radiance", "forward_flow", "backward_flow", "depth", "timestamps")
 
@@ -66,23 +72,63 @@ def interpolate_interval(interpolator: Interpolator, pair: FramePair, t0: int, t
             yield int(t_us), image
 
 
-def upsample_frames(frames: Mapping[str, Any], cfg: Config,
-                    tally: MotionTally | None = None) -> Iterator[tuple[int, np.ndarray]]:
-    """Yield (t_us, linear radiance [H,W,3] float32) from frame 0 to frame T-1, rendered frames included.
-
-    `tally`, if given, is told every interval's motion and sub-frame count as the stream goes."""
-    ucfg = cfg.upsample
+def intervals(frames: Mapping[str, Any], cfg: Config, needs_depth: bool, tally: MotionTally | None
+              ) -> Iterator[tuple[int, int, int, dict[str, np.ndarray], FramePair]]:
+    """Each interval's (t0, t1, sub-frame count n, its first rendered frame, the pair), read in order."""
     timestamps = read_timestamps(frames)
-    interpolator = make_interpolator(ucfg.interpolator, ucfg)
-    current = read_frame(frames, 0, interpolator.needs_depth)
+    current = read_frame(frames, 0, needs_depth)
     for k in range(len(timestamps) - 1):
-        following = read_frame(frames, k + 1, interpolator.needs_depth)
+        following = read_frame(frames, k + 1, needs_depth)
         t0, t1 = int(timestamps[k]), int(timestamps[k + 1])
         motion = motion_map(current["forward_flow"], following["backward_flow"])
-        n = subframe_count(float(motion.max(initial=0.0)), ucfg, t1 - t0, label=f"{k}->{k + 1}")
+        n = subframe_count(float(motion.max(initial=0.0)), cfg.upsample, t1 - t0, label=f"{k}->{k + 1}")
         if tally is not None:
             tally.add(motion, n)
-        yield t0, current["radiance"]
-        yield from interpolate_interval(interpolator, frame_pair(current, following), t0, t1, n, ucfg.batch_size)
+        yield t0, t1, n, current, frame_pair(current, following)
         current = following
-    yield int(timestamps[-1]), current["radiance"]
+
+
+def upsample_frames(frames: Mapping[str, Any], cfg: Config, tally: MotionTally | None = None,
+                    lanes: int = 1) -> Iterator[tuple[int, np.ndarray]]:
+    """Yield (t_us, linear radiance [H,W,3] float32) from frame 0 to frame T-1, rendered frames included.
+
+    `tally`, if given, is told every interval's motion and sub-frame count as the stream goes; `lanes`:
+    intervals interpolated at once (CPU only)."""
+    ucfg = cfg.upsample
+    timestamps = read_timestamps(frames)
+    lanes = lanes if torch_device(ucfg.device, "upsample.device").type == "cpu" else 1
+    if lanes <= 1:
+        interpolator = make_interpolator(ucfg.interpolator, ucfg)
+        for t0, t1, n, first, pair in intervals(frames, cfg, interpolator.needs_depth, tally):
+            yield t0, first["radiance"]
+            yield from interpolate_interval(interpolator, pair, t0, t1, n, ucfg.batch_size)
+    else:
+        yield from _in_lanes(frames, cfg, tally, lanes)
+    yield int(timestamps[-1]), read_frame(frames, len(timestamps) - 1, False)["radiance"]
+
+
+def _in_lanes(frames: Mapping[str, Any], cfg: Config, tally: MotionTally | None,
+              lanes: int) -> Iterator[tuple[int, np.ndarray]]:
+    """The intervals' frames as `upsample_frames` yields them, `lanes` intervals computed at once. Interval
+    k runs on interpolator k % lanes, free again by then since at most `lanes` are in flight; torch's
+    thread count is set once for the whole stream, so no lane's call changes it under another."""
+    ucfg = cfg.upsample
+    interpolators = [make_interpolator(ucfg.interpolator, ucfg) for _ in range(lanes)]
+
+    def whole(k: int, pair: FramePair, t0: int, t1: int, n: int) -> list[tuple[int, np.ndarray]]:
+        return list(interpolate_interval(interpolators[k % lanes], pair, t0, t1, n, ucfg.batch_size))
+
+    pending: deque[tuple[int, np.ndarray, Future]] = deque()
+    with torch_threads(ucfg.threads), ThreadPoolExecutor(lanes, thread_name_prefix="upsample") as pool:
+        for k, (t0, t1, n, first, pair) in enumerate(intervals(frames, cfg, interpolators[0].needs_depth, tally)):
+            if len(pending) == lanes:
+                yield from _finished(pending.popleft())
+            pending.append((t0, first["radiance"], pool.submit(whole, k, pair, t0, t1, n)))
+        while pending:
+            yield from _finished(pending.popleft())
+
+
+def _finished(entry: tuple[int, np.ndarray, Future]) -> Iterator[tuple[int, np.ndarray]]:
+    t0, radiance, future = entry
+    yield t0, radiance
+    yield from future.result()

@@ -21,7 +21,11 @@ def test_a_draw_is_measured_through_the_chain_against_its_pure_render(tmp_path):
     assert (draw["seed"], draw["index"]) == (DRAWS[0].seed, DRAWS[0].index)
     assert draw["objects"] >= draw["metal_objects"] and draw["hdri"].endswith(".exr") and 0 <= draw["object_share"] <= 1
     assert draw["render_cpu_s_per_frame"] > 0 and draw["projected_cpu_s"] > draw["render_cpu_s_per_frame"] * 95
-    assert draw["projected_wall_min_2_cores"] == round(draw["projected_cpu_s"] / 2 / 60, 1)
+    cpu, wall = draw["projected_stage_cpu_s"], draw["projected_stage_wall_s"]
+    assert cpu["render"] > cpu["upsample"] > 0 and wall["tracks"] > 0 and wall["pack"] > 0
+    on_one_core = sum(seconds for stage, seconds in wall.items() if stage not in ("render", "upsample"))
+    # render and upsample over both cores, every other stage (and start-up) at its own wall time
+    assert draw["projected_wall_min_2_cores"] * 60 >= (cpu["render"] + cpu["upsample"]) / 2 + on_one_core - 3.1  # 0.1 min rounding
     assert 10 < draw["psnr_db"] < 60 and 0.5 < draw["floor_brightness_ratio"] < 1.5
     stored = draw["stored_bytes_per_frame"]
     assert stored["frames/radiance"] > 0 and stored["tracks/points"] > 0 and stored["events_bytes_per_event"] > 0

@@ -73,3 +73,42 @@ def test_the_first_frames_of_a_longer_clip_keep_its_motion_per_frame(tmp_path, s
         assert f["frames/rgb"].shape[0] == 2
         np.testing.assert_allclose(f["camera/poses"][:], full.camera_poses[1:3])
         np.testing.assert_allclose(f["objects/poses"][:], full.object_poses[:, 1:3])
+
+
+@pytest.mark.parametrize("interpolator", ["exact", "rife"])
+def test_intervals_in_lanes_give_the_same_stream_and_run_side_by_side(render_2x, smoke_config, monkeypatch,
+                                                                      interpolator):
+    """gen fills a worker's cores with intervals interpolated at once; each interval is still computed
+    whole by one interpolator on upsample.threads threads, so the stream is bit-identical."""
+    import copy
+    import threading
+
+    from eventkubric.upsample import stream as stream_module
+    from eventkubric.upsample.schedule import MotionTally
+
+    cfg = copy.deepcopy(smoke_config)
+    cfg.upsample.interpolator, cfg.upsample.device = interpolator, "cpu"
+    threads_seen: set[str] = set()
+    real = stream_module.make_interpolator
+
+    def recording(name, ucfg):
+        inner = real(name, ucfg)
+
+        def call(pair, fractions):
+            threads_seen.add(threading.current_thread().name)
+            return inner(pair, fractions)
+        call.needs_depth = inner.needs_depth
+        return call
+
+    monkeypatch.setattr(stream_module, "make_interpolator", recording)
+    runs = {}
+    for lanes in (1, 2):
+        tally = MotionTally(cfg.upsample.max_motion_px)
+        with h5py.File(render_2x) as f:
+            runs[lanes] = ([(t, image.tobytes()) for t, image in upsample_frames(f["frames"], cfg, tally, lanes)],
+                           tally.attrs())
+        if lanes == 1:
+            assert threads_seen == {threading.main_thread().name}
+            threads_seen.clear()
+    assert len(runs[1][0]) > 5 and runs[2] == runs[1]
+    assert len({name for name in threads_seen if name.startswith("upsample")}) == 2  # two intervals at once
