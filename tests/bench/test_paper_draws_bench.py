@@ -6,7 +6,7 @@ from __future__ import annotations
 import h5py
 import pytest
 
-from eventkubric.bench.paper_draws import DRAWS, run_distribution, summarise
+from eventkubric.bench.paper_draws import DRAWS, projected_wall_s, run_distribution, summarise
 from eventkubric.cli import main
 from eventkubric.contract.schema import RGB, RGB_DERIVED
 from eventkubric.dataset.checks import check_sample
@@ -58,3 +58,13 @@ def test_bad_samples_or_frames_exit_2_with_one_line(capfd, argv, message):
     assert main(argv) == 2
     err = capfd.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1
+
+
+def test_the_projection_spreads_render_and_upsample_over_the_cores_and_counts_the_rest_at_its_wall():
+    """Blender's threads and the upsampler's lanes use both cores; tracks, events and pack one. All CPU over
+    the cores (the formula before) had projected seed 11 at 38.8 min when it took 46.2."""
+    cpu = {"render": 100.0, "upsample": 20.0, "tracks": 5.0, "pack": 4.0}
+    wall = {"render": 52.0, "upsample": 11.0, "tracks": 5.0, "pack": 4.0}
+    total_wall = 75.0  # the stages' 72 s plus 3 s of start-up
+    assert projected_wall_s(cpu, total_wall, wall) == (100.0 + 20.0) / 2 + (75.0 - 52.0 - 11.0)  # 72.0
+    assert projected_wall_s(cpu, total_wall, wall) > sum(cpu.values()) / 2 + 5.0
