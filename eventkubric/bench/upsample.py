@@ -103,11 +103,12 @@ def lanes_speedup(cfg: Config, folder: Path, size: int, repeats: int = 2) -> dic
     """One interval at a time against one per core, on a 5-frame clip moving as a paper clip's frames do,
     with the paper preset's interpolator; the best of `repeats` alternating runs of each."""
     cores = len(os.sched_getaffinity(0))
+    paper = load_config("eventkubric")
     run_cfg = copy.deepcopy(cfg)
-    run_cfg.upsample = copy.deepcopy(load_config("eventkubric").upsample)
+    run_cfg.upsample = paper.upsample
     path = folder / f"lanes_{size}.h5"
     render_frames(cfg, path, size, num_frames=5, fps=cfg.render.fps, samples=4,
-                  clip_frames=load_config("eventkubric").render.num_frames)
+                  clip_frames=paper.render.num_frames)
     seconds: dict[int, list[float]] = {1: [], cores: []}
     digests: set[str] = set()
     with h5py.File(path) as f:

@@ -72,10 +72,10 @@ def interpolate_interval(interpolator: Interpolator, pair: FramePair, t0: int, t
             yield int(t_us), image
 
 
-def intervals(frames: Mapping[str, Any], cfg: Config, needs_depth: bool, tally: MotionTally | None
-              ) -> Iterator[tuple[int, int, int, dict[str, np.ndarray], FramePair]]:
-    """Each interval's (t0, t1, sub-frame count n, its first rendered frame, the pair), read in order."""
-    timestamps = read_timestamps(frames)
+def intervals(frames: Mapping[str, Any], timestamps: np.ndarray, cfg: Config, needs_depth: bool,
+              tally: MotionTally | None) -> Iterator[tuple[int, int, int, dict[str, np.ndarray], FramePair]]:
+    """Each interval's (t0, t1, sub-frame count n, its first rendered frame, the pair), read in order;
+    `timestamps`: the frames' (`read_timestamps`)."""
     current = read_frame(frames, 0, needs_depth)
     for k in range(len(timestamps) - 1):
         following = read_frame(frames, k + 1, needs_depth)
@@ -99,15 +99,15 @@ def upsample_frames(frames: Mapping[str, Any], cfg: Config, tally: MotionTally |
     lanes = lanes if torch_device(ucfg.device, "upsample.device").type == "cpu" else 1
     if lanes <= 1:
         interpolator = make_interpolator(ucfg.interpolator, ucfg)
-        for t0, t1, n, first, pair in intervals(frames, cfg, interpolator.needs_depth, tally):
+        for t0, t1, n, first, pair in intervals(frames, timestamps, cfg, interpolator.needs_depth, tally):
             yield t0, first["radiance"]
             yield from interpolate_interval(interpolator, pair, t0, t1, n, ucfg.batch_size)
     else:
-        yield from _in_lanes(frames, cfg, tally, lanes)
+        yield from _in_lanes(frames, timestamps, cfg, tally, lanes)
     yield int(timestamps[-1]), read_frame(frames, len(timestamps) - 1, False)["radiance"]
 
 
-def _in_lanes(frames: Mapping[str, Any], cfg: Config, tally: MotionTally | None,
+def _in_lanes(frames: Mapping[str, Any], timestamps: np.ndarray, cfg: Config, tally: MotionTally | None,
               lanes: int) -> Iterator[tuple[int, np.ndarray]]:
     """The intervals' frames as `upsample_frames` yields them, `lanes` intervals computed at once. Interval
     k runs on interpolator k % lanes, free again by then since at most `lanes` are in flight; torch's
@@ -120,7 +120,8 @@ def _in_lanes(frames: Mapping[str, Any], cfg: Config, tally: MotionTally | None,
 
     pending: deque[tuple[int, np.ndarray, Future]] = deque()
     with torch_threads(ucfg.threads), ThreadPoolExecutor(lanes, thread_name_prefix="upsample") as pool:
-        for k, (t0, t1, n, first, pair) in enumerate(intervals(frames, cfg, interpolators[0].needs_depth, tally)):
+        for k, (t0, t1, n, first, pair) in enumerate(intervals(frames, timestamps, cfg, interpolators[0].needs_depth,
+                                                               tally)):
             if len(pending) == lanes:
                 yield from _finished(pending.popleft())
             pending.append((t0, first["radiance"], pool.submit(whole, k, pair, t0, t1, n)))
