@@ -1,6 +1,6 @@
 """The one reader of events by time: `ms_to_idx` narrows each search to one millisecond of `events/t`, so
 finding a window reads a few timestamps instead of scanning the whole stream. Both stored layouts are
-read here, format 1's x, y, t, p columns and format 2's millisecond blocks (contract.event_codec), and
+read here, format 1's x, y, t, p columns and the block layouts of formats 2-4 (contract.event_codec), and
 handed out decoded, so no caller knows which one a file holds.
 
 `ms_to_idx[m]` is the index of the first event with t >= m * 1000 us (DSEC's meaning), m = 0 ..
@@ -17,7 +17,7 @@ import numpy as np
 
 from eventkubric.contract.codecs import encoding_of
 from eventkubric.contract.conventions import EVENT_DTYPE
-from eventkubric.contract.event_codec import ENCODING, BlockEvents
+from eventkubric.contract.event_codec import LAYOUTS, BlockEvents
 from eventkubric.contract.sample_file import REGENERATE, open_sample
 from eventkubric.contract.schema import EVENT_FIELDS, EVENT_T, EVENTS, MS_TO_IDX
 from eventkubric.errors import SampleError
@@ -31,10 +31,10 @@ class EventWindow:
         self.group = group
         encoding = encoding_of(group)
         if encoding is not None:
-            if encoding != ENCODING:
+            if encoding not in LAYOUTS:
                 raise SampleError(f"{h5.file.filename}: events have encoding '{encoding}', which this reader "
                                   f"does not know; update eventkubric")
-            self.blocks: BlockEvents | None = BlockEvents(group)
+            self.blocks: BlockEvents | None = BlockEvents(group, LAYOUTS[encoding])
             self.ms_to_idx = self.blocks.ms_to_idx
             return
         missing = [f.key for f in (*EVENT_FIELDS, MS_TO_IDX) if f.name not in group]

@@ -15,9 +15,10 @@ import h5py
 import numpy as np
 
 # 2: annotations quantised (ENCODINGS), events in millisecond blocks (EVENT_BLOCK_FIELDS); 3: annotations
-# stored as differences to their left neighbour, rgb derived from radiance where both are kept (RGB_DERIVED)
-FORMAT_VERSION = 3
-READABLE_VERSIONS = (1, 2, 3)  # every reader decodes each; gen writes FORMAT_VERSION
+# stored as differences to their left neighbour, rgb derived from radiance where both are kept (RGB_DERIVED);
+# 4: events in 32-ms blocks with each pixel's run coded against its previous event (EVENT_RUN_FIELDS)
+FORMAT_VERSION = 4
+READABLE_VERSIONS = (1, 2, 3, 4)  # every reader decodes each; gen writes FORMAT_VERSION
 
 EVENTS, FRAMES, TRACKS, CAMERA, OBJECTS = GROUPS = ("events", "frames", "tracks", "camera", "objects")
 
@@ -95,13 +96,18 @@ OBJECT_IS_DYNAMIC = Field("objects/is_dynamic", "bool", ("K",), "thrown (true) o
 OBJECT_SCALE = Field("objects/scale", "f4", ("K",), "scale factor of the asset")
 
 EVENT_FIELDS = (EVENT_X, EVENT_Y, EVENT_T, EVENT_P)  # the event record, in its order (stored so in format 1)
-# Format 2 stores the events of each millisecond m (ms_to_idx[m] up to ms_to_idx[m+1]) sorted by pixel index
-# y*W+x (stable), as two streams; decoding sorts each block back by time (eventkubric.contract.event_codec).
+# Format 2 and 3 store the events of each millisecond m (ms_to_idx[m] up to ms_to_idx[m+1]) sorted by pixel
+# index y*W+x (stable), as two streams; format 4 does so per 32 milliseconds and codes each event against the
+# previous one of its pixel; decoding sorts each block back by time (eventkubric.contract.event_codec).
 EVENT_PIXEL_STEP = Field("events/pixel_step", "u4", ("E",),
-                         "2*(pixel index - the previous event's in its millisecond; the first: the index) "
-                         "+ (1 if polarity +1 else 0)")
+                         "2*(pixel index - the previous event's in its block; the first: the index) + polarity "
+                         "bit (1 if +1; format 4: XOR the previous event's when that lies 0-2 indices before)")
 EVENT_T_IN_MS = Field("events/t_in_ms", "u2", ("E",), "us since the start of the event's millisecond, 0..999")
-EVENT_BLOCK_FIELDS = (EVENT_PIXEL_STEP, EVENT_T_IN_MS)
+EVENT_T_STEP = Field("events/t_step", "u2", ("E",),
+                     "us since the previous event of the same pixel in its 32-ms block; the pixel's first: "
+                     "since the block's start")
+EVENT_BLOCK_FIELDS = (EVENT_PIXEL_STEP, EVENT_T_IN_MS)  # formats 2 and 3
+EVENT_RUN_FIELDS = (EVENT_PIXEL_STEP, EVENT_T_STEP)  # format 4
 FRAME_PASSES = (RGB, RADIANCE, DEPTH, SEGMENTATION, NORMALS, OBJECT_COORDINATES, FORWARD_FLOW, BACKWARD_FLOW)
 FIELDS: dict[str, Field] = {f.key: f for f in (
     *EVENT_FIELDS, EVENT_NOISE, MS_TO_IDX, FRAME_TIMESTAMPS, *FRAME_PASSES, TRACK_POINTS, TRACK_VISIBLE, TRACK_QUERIES,
@@ -159,7 +165,7 @@ ENCODINGS: dict[str, Encoding] = {  # format 3
 # rgb where radiance is kept (format 3): an empty dataset (no chunk stored) whose frames are the sRGB curve of
 # the stored radiance, as the render makes them (render.passes.beauty_frame: from the float16 radiance).
 RGB_DERIVED = Encoding("srgb_of_radiance", "u1", max_error=1.0, error_units="sRGB level")
-ENCODINGS_BY_VERSION = {2: ENCODINGS_V2, 3: ENCODINGS}
+ENCODINGS_BY_VERSION = {2: ENCODINGS_V2, 3: ENCODINGS, 4: ENCODINGS}
 ENCODING_ATTRS = ("encoding", "scale", "offset", "max_error", "error_units")  # attrs of an encoded dataset
 
 RECORDING = "recording"  # attr `kind` of a sample imported from a real camera: events only (RECORDING_ATTRS)
@@ -216,7 +222,7 @@ def stored_fields(version: int) -> dict[str, Field]:
     encodings = ENCODINGS_BY_VERSION[version]
     fields = {key: replace(f, dtype=encodings[key].dtype) if key in encodings else f
               for key, f in FIELDS.items() if f not in EVENT_FIELDS}
-    return {**fields, **{f.key: f for f in EVENT_BLOCK_FIELDS}}
+    return {**fields, **{f.key: f for f in (EVENT_BLOCK_FIELDS if version < 4 else EVENT_RUN_FIELDS)}}
 
 
 def annotation_key(name: str) -> str:

@@ -15,7 +15,7 @@ import h5py
 import numpy as np
 
 from eventkubric.contract.codecs import encoding_attrs, encoding_of, read_frames
-from eventkubric.contract.event_codec import ENCODING
+from eventkubric.contract.event_codec import layout_of_version
 from eventkubric.contract.event_window import EventWindow
 from eventkubric.contract.recording import frame_times, is_recording
 from eventkubric.contract.sample_file import open_sample
@@ -92,9 +92,10 @@ def _check_structure(h5: h5py.File, report: SampleReport) -> dict[str, int]:
                                        f"{' or '.join(map(str, allowed))}")
     if version > 1 and EVENTS in h5:
         events = h5[EVENTS].attrs
-        if encoding_of(h5[EVENTS]) != ENCODING or events.get(EVENTS_WIDTH_ATTR) != sizes.get("W"):
+        expected = layout_of_version(version).encoding
+        if encoding_of(h5[EVENTS]) != expected or events.get(EVENTS_WIDTH_ATTR) != sizes.get("W"):
             report.problems.append(f"events group attrs encoding={encoding_of(h5[EVENTS])!r} width="
-                                   f"{events.get(EVENTS_WIDTH_ATTR)}, the contract says {ENCODING!r} and the "
+                                   f"{events.get(EVENTS_WIDTH_ATTR)}, the contract says {expected!r} and the "
                                    f"image width {sizes.get('W')}")
     unknown = sorted(set(dataset_keys(h5)) - set(fields))
     if unknown:

@@ -1,4 +1,4 @@
-"""The sample file's codecs: events bit-identical through the millisecond blocks (by index and by time, as
+"""The sample file's codecs: events bit-identical through both block layouts (by index and by time, as
 format 1 reads them), annotations within their stated error, format 3's left predictor lossless, rgb
 derived from radiance exactly, and refusals that name the problem."""
 
@@ -11,13 +11,14 @@ import pytest
 from eventkubric.contract import h5io
 from eventkubric.contract.codecs import encode, encoding_attrs, read_frames
 from eventkubric.contract.conventions import EVENT_DTYPE
-from eventkubric.contract.event_codec import encode_events, write_block_events
+from eventkubric.contract.event_codec import MS_BLOCKS, PIXEL_RUNS, encode_events, write_block_events
 from eventkubric.contract.event_window import EventWindow
 from eventkubric.contract.conventions import srgb8
 from eventkubric.contract.schema import BACKWARD_FLOW, DEPTH, ENCODINGS, FORWARD_FLOW, NORMALS, RADIANCE, RGB
 from eventkubric.dataset.pack import pack
 from eventkubric.errors import InputError, SampleError
 from eventkubric.events import EventWriter
+from eventkubric.events.esim import simulate_events
 
 
 def stream(rng, count, width, height, end_us):
@@ -32,21 +33,22 @@ def stream(rng, count, width, height, end_us):
     return events[order]
 
 
-def both_formats(tmp_path, events, width):
+def both_formats(tmp_path, events, width, layout=PIXEL_RUNS):
     ms_to_idx = np.searchsorted(events["t"], np.arange(int(events["t"][-1]) // 1000 + 2) * 1000)
     with h5py.File(tmp_path / "v1.h5", "w") as h5, EventWriter(h5, chunk_events=4096) as writer:
         writer.append(events)
         writer.close(int(len(ms_to_idx) * 1000 - 1))
     with h5py.File(tmp_path / "v2.h5", "w") as h5:
-        write_block_events(h5, events, ms_to_idx, width, **h5io.compression(5))
+        write_block_events(h5, events, ms_to_idx, width, layout, **h5io.compression(5))
     return h5py.File(tmp_path / "v1.h5"), h5py.File(tmp_path / "v2.h5")
 
 
+@pytest.mark.parametrize("layout", [MS_BLOCKS, PIXEL_RUNS], ids=lambda layout: layout.encoding)
 @pytest.mark.parametrize("width, height", [(64, 48), (1280, 720)])
-def test_block_events_read_back_bit_identical_by_index_and_time(tmp_path, width, height):
+def test_block_events_read_back_bit_identical_by_index_and_time(tmp_path, width, height, layout):
     rng = np.random.default_rng(0)
     events = stream(rng, 20_000, width, height, 90_000)
-    v1, v2 = both_formats(tmp_path, events, width)
+    v1, v2 = both_formats(tmp_path, events, width, layout)
     old, new = EventWindow(v1), EventWindow(v2)
     assert len(new) == len(events) and np.array_equal(new.read(0, len(new)), events)
     assert "x" not in v2["events"] and v2["events/pixel_step"].dtype == np.uint32  # old readers refuse it
@@ -61,7 +63,34 @@ def test_block_events_read_back_bit_identical_by_index_and_time(tmp_path, width,
         assert np.array_equal(new.column("t", int(a), b), events["t"][a:b])
 
 
-def test_no_events_are_written_and_read_back_in_format_2(tmp_path):
+def esim_stream(width, height):
+    """The project's ESIM on a band-limited texture panning at 1 px/ms for 64 ms: edges fire each pixel they
+    cross several times, as in a rendered clip."""
+    rng = np.random.default_rng(5)
+    y, x = np.mgrid[0:height, 0:width].astype(np.float64)
+    waves = [(rng.uniform(0, 2 * np.pi), rng.uniform(7, 30), rng.uniform(0, 2 * np.pi)) for _ in range(12)]
+    times = np.arange(0, 64_001, 250)
+    frames = np.stack([sum(0.3 * np.sin(2 * np.pi * ((x - t / 1000) * np.cos(a) + y * np.sin(a)) / length + phase)
+                           for a, length, phase in waves) for t in times])
+    return simulate_events(frames.astype(np.float32), times, 0.2, 0.2)
+
+
+def test_pixel_runs_store_a_passing_edge_in_fewer_bytes_than_millisecond_blocks(tmp_path):
+    """Format 4's reason: an edge fires each pixel several times within a 32-ms block, and a repeat's gap
+    and polarity cost less than a time and polarity of its own."""
+    events = esim_stream(64, 48)
+    ms_to_idx = np.searchsorted(events["t"], np.arange(int(events["t"][-1]) // 1000 + 1) * 1000)
+    stored = {}
+    for layout in (MS_BLOCKS, PIXEL_RUNS):
+        with h5py.File(tmp_path / f"{layout.encoding}.h5", "w") as h5:
+            group = write_block_events(h5, events, ms_to_idx, 64, layout, **h5io.compression(9))
+            stored[layout] = sum(group[name].id.get_storage_size() for name in group)
+        with h5py.File(tmp_path / f"{layout.encoding}.h5") as h5:
+            assert np.array_equal(EventWindow(h5).read(0, len(events)), events)
+    assert stored[PIXEL_RUNS] < 0.9 * stored[MS_BLOCKS], stored  # measured 1.34 against 1.56 bytes/event
+
+
+def test_no_events_are_written_and_read_back_in_blocks(tmp_path):
     """A still scene makes no events: its blocks are empty streams, which read back as no events."""
     ms_to_idx = np.zeros(126, dtype=np.uint64)
     with h5py.File(tmp_path / "empty.h5", "w") as h5:

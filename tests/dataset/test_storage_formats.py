@@ -104,7 +104,7 @@ def test_unknown_encodings_fail_loudly(current_format_dataset):
 def test_damaged_bytes_in_the_event_streams_are_detected(current_format_dataset):
     path = sample_path(current_format_dataset, 1)
     with h5py.File(path) as h5:
-        info = h5["events/t_in_ms"].id.get_chunk_info(0)
+        info = h5["events/t_step"].id.get_chunk_info(0)
     with open(path, "r+b") as handle:
         handle.seek(info.byte_offset + info.size // 2)
         original = handle.read(4)
