@@ -13,7 +13,7 @@ events and pack — and reported per draw and as median / p90 / worst:
 - frame 0 against a pure render of it (`REFERENCE_SAMPLES`, adaptive sampling off): sRGB PSNR and the
   floor's mean brightness ratio (`image_bias`);
 - events per frame interval, and the packed file's stored bytes per frame by dataset (events: bytes per
-  event) with the paper-size total they project to.
+  event) with the paper-size total they project to; the same events in each event layout, side by side.
 """
 
 from __future__ import annotations
@@ -31,6 +31,8 @@ from eventkubric.bench.image_bias import floor_mask, image_scores
 from eventkubric.bench.paper import PRESET, make_clip, project, simulate_first_frames
 from eventkubric.config.settings import Config, load_config
 from eventkubric.contract.codecs import read_frames
+from eventkubric.contract.event_codec import LAYOUTS, event_storage, write_block_events
+from eventkubric.contract.event_window import EventWindow
 from eventkubric.contract.schema import ATTR, DEPTH, EVENTS, NORMALS, RADIANCE, RGB, SEGMENTATION
 from eventkubric.errors import InputError
 from eventkubric.generate.chain import Render, SampleKey, Scene, run_chain
@@ -63,6 +65,20 @@ def stored_per_frame(path: Path, frames: int) -> dict[str, float]:
         events = int(h5[EVENTS].attrs.get("num_events", 0))
     out = {key: round(size / frames, 1) for key, size in sorted(sizes.items()) if not key.startswith(EVENTS)}
     out["events_bytes_per_event"] = round(sum(s for k, s in sizes.items() if k.startswith(EVENTS)) / max(events, 1), 3)
+    return out
+
+
+def bytes_per_event_by_layout(path: Path) -> dict[str, float]:
+    """Stored bytes per event of the packed clip's events written in each event layout (the format 4 one
+    gen writes, the format 2-3 one before it), at the sample file's compression."""
+    with h5py.File(path, "r") as h5:
+        window = EventWindow(h5)
+        events, ms_to_idx, width = window.read(0, len(window)), window.ms_to_idx, int(h5.attrs[ATTR.width])
+    out = {}
+    for name, layout in LAYOUTS.items():
+        with h5py.File(f"{name}.h5", "w", driver="core", backing_store=False) as h5:
+            group = write_block_events(h5, events, ms_to_idx, width, layout, **event_storage(5))
+            out[name] = round(sum(group[k].id.get_storage_size() for k in group) / max(len(events), 1), 3)
     return out
 
 
@@ -121,6 +137,7 @@ def measure_draw(cfg: Config, key: SampleKey, frames: int, folder: Path, referen
             **image_scores(rgb, radiance, ref[RGB.name], ref[RADIANCE.name], mask),
             "events_per_interval": round(measured["num_events"] / intervals),
             "stored_bytes_per_frame": per_frame,
+            "events_bytes_per_event_by_layout": bytes_per_event_by_layout(folder / "packed.h5"),
             "projected_sample_mb": projected_mb(per_frame, measured["num_events"] / intervals, full)}
 
 
@@ -137,6 +154,9 @@ def summarise(draws: list[dict]) -> dict:
     datasets = sorted({k for d in draws for k in d["stored_bytes_per_frame"]})
     out["stored_bytes_per_frame_median"] = {k: round(float(np.median([d["stored_bytes_per_frame"].get(k, 0)
                                                                       for d in draws])), 1) for k in datasets}
+    out["events_bytes_per_event_by_layout_median"] = {
+        name: round(float(np.median([d["events_bytes_per_event_by_layout"][name] for d in draws])), 3)
+        for name in LAYOUTS}
     out["all_within_bounds"] = all(d["within_bounds"] for d in draws)
     return out
 

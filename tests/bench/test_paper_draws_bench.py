@@ -29,6 +29,9 @@ def test_a_draw_is_measured_through_the_chain_against_its_pure_render(tmp_path):
     assert 10 < draw["psnr_db"] < 60 and 0.5 < draw["floor_brightness_ratio"] < 1.5
     stored = draw["stored_bytes_per_frame"]
     assert stored["frames/radiance"] > 0 and stored["tracks/points"] > 0 and stored["events_bytes_per_event"] > 0
+    layouts = draw["events_bytes_per_event_by_layout"]  # the same events in each layout; gen's is the packed one
+    assert set(layouts) == {"ms_blocks", "pixel_runs"}
+    assert abs(layouts["pixel_runs"] - stored["events_bytes_per_event"]) < 0.01 * stored["events_bytes_per_event"]
     assert result["summary"]["psnr_db"]["median"] == draw["psnr_db"]
     assert "PROJECTIONS" in result["note"]
     kept = tmp_path / f"seed_{DRAWS[0].seed}_index_{DRAWS[0].index}.h5"
@@ -41,11 +44,13 @@ def test_a_draw_is_measured_through_the_chain_against_its_pure_render(tmp_path):
 def test_the_summary_has_median_p90_and_the_worst_draw():
     draws = [{"render_cpu_s_per_frame": float(k), "projected_wall_min_2_cores": 10.0 * k, "psnr_db": 38.0 + k,
               "events_per_interval": 100 * k, "projected_sample_mb": 50.0 + k, "floor_brightness_ratio": 1 - k / 100,
-              "stored_bytes_per_frame": {"frames/rgb": 10.0 * k}, "within_bounds": k > 2} for k in range(1, 11)]
+              "stored_bytes_per_frame": {"frames/rgb": 10.0 * k}, "within_bounds": k > 2,
+              "events_bytes_per_event_by_layout": {"ms_blocks": 2.0 + k, "pixel_runs": 1.0 + k}} for k in range(1, 11)]
     out = summarise(draws)
     assert out["render_cpu_s_per_frame"] == {"median": 5.5, "p90": 9.1}
     assert out["psnr_db"]["min"] == 39.0 and out["floor_brightness_bias_max"] == 0.1
     assert out["stored_bytes_per_frame_median"] == {"frames/rgb": 55.0}
+    assert out["events_bytes_per_event_by_layout_median"] == {"ms_blocks": 7.5, "pixel_runs": 6.5}
     assert out["all_within_bounds"] is False
 
 
