@@ -1,5 +1,5 @@
 """`eventkubric bench storage`: bytes and codec times of format 1 (float annotations, x/y/t/p columns) and
-the format gen writes now (its keys say "format2": format 3 since issue 37; contract.codecs,
+the format gen writes now (its keys say "format2": format 4 since issue 37; contract.codecs,
 contract.event_codec) side by side on the same real sample, plus its events as
 EVT 3.0 by an independent writer (faery, a test dependency: left out when it is not installed).
 
@@ -25,7 +25,7 @@ import numpy as np
 
 from eventkubric.contract import h5io
 from eventkubric.contract.codecs import read_frames
-from eventkubric.contract.event_codec import event_storage, write_block_events
+from eventkubric.contract.event_codec import LAYOUTS, event_storage, write_block_events
 from eventkubric.contract.event_window import EventWindow
 from eventkubric.contract.schema import ATTR, EVENTS, FIELDS, FRAME_PASSES, FRAMES, MS_TO_IDX
 from eventkubric.dataset.pack import pack
@@ -168,25 +168,33 @@ def paper_stand_in(events: np.ndarray, width: int, height: int, count: int) -> t
 
 
 def paper_decode(events: np.ndarray, width: int, height: int, folder: Path) -> dict[str, Any]:
-    """Encode and full-decode seconds of a paper-size stand-in stream, format 1 and format 2."""
+    """Encode and full-decode seconds, bytes per event and the mean random 1-ms window of a paper-size
+    stand-in stream: format 1's columns and each block layout (formats 2-3's, format 4's) side by side."""
     stream, ms_to_idx = paper_stand_in(events, width, height, PAPER["num_events"])
     out: dict[str, Any] = {"stand_in_events": len(stream)}
-    for version in (1, 2):
-        path = folder / f"paper_v{version}.h5"
+    starts = np.random.default_rng(0).integers(0, max(int(stream["t"][-1]) - 1000, 1), WINDOWS)
+    for name, layout in (("format1", None), *LAYOUTS.items()):
+        path = folder / f"paper_{name}.h5"
         with h5py.File(path, "w") as h5:
             start = time.process_time()
-            if version == 1:
+            if layout is None:
                 with EventWriter(h5, compression_level=1) as writer:
                     writer.append(stream)
             else:
-                write_block_events(h5, stream, ms_to_idx, 4 * width, **event_storage(5))
+                write_block_events(h5, stream, ms_to_idx, 4 * width, layout, **event_storage(5))
             encode = time.process_time() - start
         with h5py.File(path, "r") as h5:
             window = EventWindow(h5)
             decode, back = timed(lambda: window.read(0, len(window)), 2)
-        out[f"format{version}"] = {"encode_cpu_s": round(encode, 3), "decode_cpu_s": round(decode, 3),
-                                   "bytes_per_event": round(sizes(path)["bytes_per_event"], 3),
-                                   "lossless": bool(np.array_equal(back, stream))}
+            window = EventWindow(h5)  # nothing decoded yet
+            start = time.process_time()
+            for t0 in starts:
+                window.events(int(t0), int(t0) + 1000)
+            per_window = (time.process_time() - start) / WINDOWS
+        out[name] = {"encode_cpu_s": round(encode, 3), "decode_cpu_s": round(decode, 3),
+                     "window_1ms_cpu_ms": round(per_window * 1000, 4),
+                     "bytes_per_event": round(sizes(path)["bytes_per_event"], 3),
+                     "lossless": bool(np.array_equal(back, stream))}
     return out
 
 

@@ -18,7 +18,7 @@ from eventkubric.contract.schema import BACKWARD_FLOW, DEPTH, ENCODINGS, FORWARD
 from eventkubric.dataset.pack import pack
 from eventkubric.errors import InputError, SampleError
 from eventkubric.events import EventWriter
-from eventkubric.events.esim import simulate_events
+from tests.helpers.event_streams import esim_stream
 
 
 def stream(rng, count, width, height, end_us):
@@ -61,18 +61,6 @@ def test_block_events_read_back_bit_identical_by_index_and_time(tmp_path, width,
         b = int(a + rng.integers(0, 3000))
         assert np.array_equal(new.read(int(a), b), events[a:b])
         assert np.array_equal(new.column("t", int(a), b), events["t"][a:b])
-
-
-def esim_stream(width, height):
-    """The project's ESIM on a band-limited texture panning at 1 px/ms for 64 ms: edges fire each pixel they
-    cross several times, as in a rendered clip."""
-    rng = np.random.default_rng(5)
-    y, x = np.mgrid[0:height, 0:width].astype(np.float64)
-    waves = [(rng.uniform(0, 2 * np.pi), rng.uniform(7, 30), rng.uniform(0, 2 * np.pi)) for _ in range(12)]
-    times = np.arange(0, 64_001, 250)
-    frames = np.stack([sum(0.3 * np.sin(2 * np.pi * ((x - t / 1000) * np.cos(a) + y * np.sin(a)) / length + phase)
-                           for a, length, phase in waves) for t in times])
-    return simulate_events(frames.astype(np.float32), times, 0.2, 0.2)
 
 
 def test_pixel_runs_store_a_passing_edge_in_fewer_bytes_than_millisecond_blocks(tmp_path):

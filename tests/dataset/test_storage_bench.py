@@ -20,3 +20,15 @@ def test_bench_storage_reports_both_formats_and_evt3(synthetic_sample, monkeypat
     assert result["evt3_faery"]["lossless"] and result["paper_decode_stand_in"] is None
     projection = result["paper_projection_mb"]["format2"]
     assert projection["total_every_annotation"] > projection["total_tracker_profile"] > 0
+
+
+def test_the_paper_stand_in_is_decoded_losslessly_in_every_layout_side_by_side(monkeypatch, tmp_path):
+    from eventkubric.bench import storage
+    from tests.helpers.event_streams import esim_stream
+
+    monkeypatch.setitem(storage.PAPER, "num_events", 200_000)
+    result = storage.paper_decode(esim_stream(64, 48), 64, 48, tmp_path)
+    assert result["stand_in_events"] == 200_000
+    for name in ("format1", "ms_blocks", "pixel_runs"):
+        assert result[name]["lossless"] and result[name]["window_1ms_cpu_ms"] > 0
+    assert result["pixel_runs"]["bytes_per_event"] < result["ms_blocks"]["bytes_per_event"]
