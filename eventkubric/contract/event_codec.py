@@ -146,8 +146,7 @@ def decode_blocks(step: np.ndarray, times: np.ndarray, first_block: int, block_s
 
 class BlockEvents:
     """The events of an open `events` group in a block layout, read by index or time (as EventWindow asks).
-    The blocks last decoded stay decoded: a loader locates a window by time, then reads it (8.6 -> 4.5 ms a
-    5,000-event window of a paper sample)."""
+    The block last located by time stays decoded: a loader locates a window by time, then reads it."""
 
     def __init__(self, group: h5py.Group, layout: EventLayout):
         self.layout = layout
@@ -160,7 +159,7 @@ class BlockEvents:
         self.block_starts = self.ms_to_idx[::layout.block_ms]
         self.width = int(group.attrs[EVENTS_WIDTH_ATTR])
         self.total = self.step.shape[0]
-        self._decoded: tuple[int, np.ndarray] = (0, np.empty(0, dtype=EVENT_DTYPE))  # (first index, events)
+        self._located: tuple[int, np.ndarray] = (0, np.empty(0, dtype=EVENT_DTYPE))  # (first index, events)
 
     def block_start(self, block: int) -> int:
         """Index of the first event of block `block` (the total past the last block)."""
@@ -174,24 +173,31 @@ class BlockEvents:
             return 0
         block = int(time_us) // self.layout.block_us
         low = self.block_start(block)
-        times = self.read(low, self.block_start(block + 1))["t"]
-        return low + int(np.searchsorted(times, int(time_us), side=side))
+        if self._located[0] != low or len(self._located[1]) != self.block_start(block + 1) - low:
+            self._located = (low, self._decode(low, self.block_start(block + 1)))
+        return low + int(np.searchsorted(self._located[1]["t"], int(time_us), side=side))
 
     def read(self, start: int, stop: int) -> np.ndarray:
-        """Events [start, stop) in time order: the blocks that cover them are read and decoded whole."""
+        """Events [start, stop) in time order: the blocks that cover them are read and decoded whole (or
+        taken from the block last located by time)."""
         start, stop = max(start, 0), min(stop, self.total)
         if stop <= start:
             return np.empty(0, dtype=EVENT_DTYPE)
-        low, events = self._decoded
-        if not (low <= start and stop <= low + len(events)):
-            first = int(np.searchsorted(self.block_starts, start, side="right")) - 1
-            last = int(np.searchsorted(self.block_starts, stop - 1, side="right")) - 1
-            low, high = self.block_start(first), self.block_start(last + 1)
-            starts = self.block_starts[first:last + 1] - low
-            events = decode_blocks(self.step[low:high], self.times[low:high], first, starts, self.width,
-                                   self.layout)
-            self._decoded = (low, events)
-        return events[start - low:stop - low].copy()  # a caller's changes do not reach the decoded blocks
+        low, located = self._located
+        if low <= start and stop <= low + len(located):
+            return located[start - low:stop - low].copy()  # a caller's changes do not reach the block
+        return self._decode(start, stop)
+
+    def _decode(self, start: int, stop: int) -> np.ndarray:
+        """Events [start, stop) (within the stream) from the whole blocks that cover them."""
+        if stop <= start:
+            return np.empty(0, dtype=EVENT_DTYPE)
+        first = int(np.searchsorted(self.block_starts, start, side="right")) - 1
+        last = int(np.searchsorted(self.block_starts, stop - 1, side="right")) - 1
+        low, high = self.block_start(first), self.block_start(last + 1)
+        starts = self.block_starts[first:last + 1] - low
+        events = decode_blocks(self.step[low:high], self.times[low:high], first, starts, self.width, self.layout)
+        return events[start - low:stop - low]
 
 
 def write_block_events(parent: h5py.Group, events: np.ndarray, ms_to_idx: np.ndarray, width: int,
