@@ -50,7 +50,7 @@ def stored_bytes(h5: h5py.File) -> dict[str, int]:
 
 def pack(work: h5py.File, target: str | Path, drop: Iterable[str], attrs: dict[str, Any],
          level: int = 5) -> None:
-    """Copy every dataset of `work` except `drop` into a fresh file at `target` in format 3: the annotations
+    """Copy every dataset of `work` except `drop` into a fresh file at `target` in FORMAT_VERSION (4): the annotations
     that the schema encodes (ENCODINGS) and the events are re-encoded at compression `level`, rgb is
     derived from radiance where radiance is kept (nothing stored twice), the rest copied as raw chunks.
 
