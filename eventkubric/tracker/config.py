@@ -28,6 +28,7 @@ MODEL_VARIANTS = ("etap_style", "etap")
 ENCODER_KINDS = ("local", "wide")  # tracker/encoder.py
 CORRELATIONS = ("cosine", "dot")  # tracker/feature_sampling.py
 CHAINS = ("softmax", "lk", "both")  # tracker/model.py's chained start (lk: tracker/alignment.py)
+ALIGN_SOURCES = ("features", "input")  # what the chained start's Lucas-Kanade aligns (tracker/alignment.py)
 
 
 @dataclass
@@ -60,6 +61,7 @@ class ModelConfig:
     train_iterations: int = 4
     eval_iterations: int = 6
     chain: str = "softmax"  # the chained start: "softmax" (correlation's mean offset), "lk" (alignment.py) or "both"
+    align_on: str = "features"  # the "lk"/"both" start aligns the learned features, or the input's event image
     trajectory_degree: int = 0  # > 0: each window's estimates fitted by a polynomial in time (trajectory.py)
 
     def check(self, key: str) -> None:
@@ -76,6 +78,7 @@ class ModelConfig:
         check_choice(f"{key}.encoder", self.encoder, ENCODER_KINDS)
         check_choice(f"{key}.correlation", self.correlation, CORRELATIONS)
         check_choice(f"{key}.chain", self.chain, CHAINS)
+        check_choice(f"{key}.align_on", self.align_on, ALIGN_SOURCES)
         check_choice(f"{key}.feature_stride", self.feature_stride, (1, 2, 4))
         if self.encoder == "wide" and self.feature_stride != 4:
             fail(f"{key}.feature_stride", "the wide encoder has stride 4: set it to 4 or use encoder = \"local\"")

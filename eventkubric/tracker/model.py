@@ -15,7 +15,7 @@ import torch
 from torch import nn
 
 from eventkubric.errors import InputError
-from eventkubric.tracker.alignment import align, templates
+from eventkubric.tracker.alignment import FEATURES, INPUT, align, input_pyramid, templates
 from eventkubric.tracker.config import ModelConfig
 from eventkubric.tracker.embeddings import fourier_features, sincos_1d, sincos_2d
 from eventkubric.tracker.encoder import LocalEncoder, WideEncoder, feature_pyramid
@@ -109,9 +109,11 @@ class EtapStyleTracker(nn.Module):
         tracks = q_xy[:, None].repeat(1, t, 1, 1)
         vis_logits = torch.zeros(b, t, n, device=fmaps.device, dtype=fmaps.dtype)
         windows: list[WindowOutput] = []
+        aligns_input = cfg.align_on == "input" and cfg.chain in ("lk", "both")
+        inputs = input_pyramid(representations, INPUT.levels) if aligns_input else None
         for start in window_starts(t, cfg.window, cfg.stride):
             previous = windows[-1] if windows else None
-            window = self._track_window(fmaps, start, q_t, q_xy, query_desc, previous, iterations, real)
+            window = self._track_window(fmaps, start, q_t, q_xy, query_desc, previous, iterations, real, inputs)
             windows.append(window)
             stop = min(start + cfg.window, t)
             keep = window.active[:, None, :]
@@ -158,7 +160,7 @@ class EtapStyleTracker(nn.Module):
         return coords, vis, desc
 
     def _chain(self, pyramid: list[torch.Tensor], coords: torch.Tensor, template: torch.Tensor, scale: float,
-               start: int, first: int, q_t: torch.Tensor) -> torch.Tensor:
+               start: int, first: int, q_t: torch.Tensor, inputs: list[torch.Tensor] | None) -> torch.Tensor:
         """Start each window step where the features match, step by step from `first` on: what a point
         moves between two steps lies within reach even when what it moves over a window does not. Steps at
         or before a track's query keep their position.
@@ -167,13 +169,13 @@ class EtapStyleTracker(nn.Module):
         coords = coords.detach().clone()
         with torch.no_grad():
             for step in range(first, cfg.window):
-                xy = self._chain_step(pyramid, coords[:, step - 1:step], template, scale, step)
+                xy = self._chain_step(pyramid, coords[:, step - 1:step], template, scale, step, inputs)
                 after_query = (start + step > q_t)[:, None, :, None]
                 coords[:, step:step + 1] = torch.where(after_query, xy, coords[:, step:step + 1])
         return coords
 
     def _chain_step(self, pyramid: list[torch.Tensor], xy: torch.Tensor, template: torch.Tensor, scale: float,
-                    step: int) -> torch.Tensor:
+                    step: int, inputs: list[torch.Tensor] | None) -> torch.Tensor:
         """Step `step`'s start from step - 1's estimate xy [B, 1, N, 2].
 
         "lk": the step before's feature patch at xy aligned on this step's features (alignment.py, frame to
@@ -181,11 +183,14 @@ class EtapStyleTracker(nn.Module):
         query's template, re-centred CHAIN_PASSES times. "both": each track takes whichever of the two
         places matches the query's template better there: Lucas-Kanade follows motion the correlation's
         mean offset shrinks, and the query's match stops the drift that frame-to-frame alignment adds.
+        `inputs` (the window's `input_pyramid`, `model.align_on = "input"`): Lucas-Kanade aligns those
+        instead of the features, at OpenCV's reach.
         """
         cfg = self.cfg
         if cfg.chain in ("lk", "both"):
-            before = templates([level[:, step - 1:step] for level in pyramid], xy, self.stride)
-            aligned = align([level[:, step:step + 1] for level in pyramid], xy, before, self.stride)
+            source, stride, reach = (pyramid, self.stride, FEATURES) if inputs is None else (inputs, 1, INPUT)
+            before = templates([level[:, step - 1:step] for level in source], xy, stride, reach)
+            aligned = align([level[:, step:step + 1] for level in source], xy, before, stride, reach)
             if cfg.chain == "lk":
                 return aligned
         for _ in range(CHAIN_PASSES):
@@ -207,7 +212,7 @@ class EtapStyleTracker(nn.Module):
 
     def _track_window(self, fmaps: torch.Tensor, start: int, q_t: torch.Tensor, q_xy: torch.Tensor,
                       query_desc: torch.Tensor, previous: WindowOutput | None, iterations: int,
-                      real: torch.Tensor) -> WindowOutput:
+                      real: torch.Tensor, inputs: list[torch.Tensor] | None) -> WindowOutput:
         cfg = self.cfg
         b, t = fmaps.shape[:2]
         s = cfg.window
@@ -222,7 +227,9 @@ class EtapStyleTracker(nn.Module):
         # every iteration, and matching it moved points off by 0.2-0.3 px on the analytic check
         pyramid, template, scale = similarity_inputs(pyramid, query_desc[:, None].expand_as(desc),
                                                      cfg.correlation == "cosine")
-        coords = self._smooth(self._chain(pyramid, coords, template, scale, start, first, q_t), start, t, q_t, q_xy)
+        window_inputs = None if inputs is None else [level[:, frames] for level in inputs]
+        coords = self._smooth(self._chain(pyramid, coords, template, scale, start, first, q_t, window_inputs),
+                              start, t, q_t, q_xy)
         time_code = sincos_1d(torch.arange(s, device=fmaps.device), cfg.hidden_dim)[None, :, None]
         estimates = []
         for _ in range(iterations):

@@ -59,8 +59,10 @@ def moving_texture(step: torch.Tensor, steps: int = 6) -> list[torch.Tensor]:
     return [level.reshape(1, steps, *level.shape[1:]) for level in feature_pyramid(maps[0], 3)]
 
 
-def chained(tiny_config, chain: str, levels: list[torch.Tensor], start: torch.Tensor) -> torch.Tensor:
-    """`model._chain` of the tiny model with `chain`, matching each track's descriptor at step 0 (cosines)."""
+def chained(tiny_config, chain: str, levels: list[torch.Tensor], start: torch.Tensor,
+            inputs: list[torch.Tensor] | None = None) -> torch.Tensor:
+    """`model._chain` of the tiny model with `chain`, matching each track's descriptor at step 0 (cosines);
+    `inputs`: what its Lucas-Kanade aligns instead of `levels` (model.align_on = "input")."""
     from dataclasses import replace
 
     from eventkubric.tracker.feature_sampling import sample_features, similarity_inputs
@@ -70,7 +72,7 @@ def chained(tiny_config, chain: str, levels: list[torch.Tensor], start: torch.Te
     model = build_tracker(replace(tiny_config.model, chain=chain, window=steps)).double()
     query = sample_features(levels[0][:, :1], start[:, :1], 1).expand(1, steps, tracks, -1)
     levels, template, scale = similarity_inputs(levels, query, True)
-    return model._chain(levels, start.clone(), template, scale, 0, 1, torch.zeros(1, tracks, dtype=torch.long))
+    return model._chain(levels, start.clone(), template, scale, 0, 1, torch.zeros(1, tracks, dtype=torch.long), inputs)
 
 
 STEP = torch.tensor([1.3, -0.7], dtype=torch.float64)
@@ -84,6 +86,21 @@ def test_the_lk_chained_start_follows_a_texture_moving_step_by_step(tiny_config)
     reach from the query's position."""
     found = chained(tiny_config, "lk", moving_texture(STEP), START)
     assert torch.allclose(found, EXPECTED, atol=0.15), (found - EXPECTED).abs().max()
+
+
+def test_aligned_on_the_input_the_lk_start_follows_the_input_not_the_features(tiny_config):
+    """`model.align_on = "input"`: the chained Lucas-Kanade reads `input_pyramid` of the event stacks (here
+    a texture moving (1.3, -0.7) px per step in every channel) and ignores the features (here standing
+    still), so it follows the input's motion from the query."""
+    from eventkubric.tracker.alignment import INPUT, input_pyramid
+
+    moving = torch.cat([level for level in moving_texture(STEP)[:1]], dim=0)  # [1, 6, DIM, H, W]
+    representations = moving[:, :, :1].expand(1, 6, 10, SIZE, SIZE)
+    still = [level[:, :1].expand_as(level) for level in moving_texture(STEP)]
+    found = chained(tiny_config, "lk", still, START, input_pyramid(representations, INPUT.levels))
+    assert torch.allclose(found, EXPECTED, atol=0.15), (found - EXPECTED).abs().max()
+    unaware = chained(tiny_config, "lk", still, START)  # the features alone say nothing moved
+    assert (unaware - START).abs().max() < 0.05
 
 
 def test_the_combined_start_follows_the_texture_where_the_correlation_alone_lags(tiny_config):
