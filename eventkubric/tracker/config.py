@@ -62,6 +62,7 @@ class ModelConfig:
     eval_iterations: int = 6
     chain: str = "softmax"  # the chained start: "softmax" (correlation's mean offset), "lk" (alignment.py) or "both"
     align_on: str = "features"  # the "lk"/"both" start aligns the learned features, or the input's event image
+    iteration_peak: bool = True  # each update moves a point by the correlation's expected offset plus the delta
     trajectory_degree: int = 0  # > 0: each window's estimates fitted by a polynomial in time (trajectory.py)
 
     def check(self, key: str) -> None:

@@ -243,8 +243,9 @@ class EtapStyleTracker(nn.Module):
             delta = self.head(self.out_norm(out))
             # each iteration moves a point to where its descriptor matches at the finest level; the
             # transformer's delta corrects that (a learnt gain shrank to 0.2-0.4 and lost 0.2-0.3 px)
-            peak = expected_offsets(match, cfg.pyramid_levels, cfg.corr_radius, self.stride)[..., 0, :]
-            coords = self._smooth(coords + peak + delta[..., :2], start, t, q_t, q_xy)
+            if cfg.iteration_peak:
+                coords = coords + expected_offsets(match, cfg.pyramid_levels, cfg.corr_radius, self.stride)[..., 0, :]
+            coords = self._smooth(coords + delta[..., :2], start, t, q_t, q_xy)
             desc = desc + self.desc_update(delta[..., 2:])
             logits = self.vis_head(desc).squeeze(-1)
             vis = torch.sigmoid(logits).detach()

@@ -134,3 +134,18 @@ def test_every_feature_stride_trains_at_64_pixels(tiny_config, stride):
     losses["total"].backward()
     assert torch.isfinite(losses["total"]) and losses["matching"] > 0
     assert objective.tracker.encode(reps).shape[-2:] == (64 // stride, 64 // stride)
+
+
+@pytest.mark.parametrize("peak", [True, False])
+def test_without_the_peak_move_the_updates_move_points_by_the_learnt_delta_alone(tiny_config, peak):
+    """`model.iteration_peak = false`: with the head's delta zeroed, more update iterations leave every
+    point where the chained start put it; with the peak move (the default) each iteration moves it."""
+    from dataclasses import replace
+
+    torch.manual_seed(0)
+    model = EtapStyleTracker(replace(tiny_config.model, iteration_peak=peak)).eval()
+    torch.nn.init.zeros_(model.head.weight)
+    reps, queries = _inputs()
+    with torch.no_grad():
+        one, three = (model(reps, queries, iterations=k).tracks for k in (1, 3))
+    assert torch.equal(one, three) != peak, (one - three).abs().max()
