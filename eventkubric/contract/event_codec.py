@@ -79,8 +79,7 @@ def encode_events(events: np.ndarray, ms_to_idx: np.ndarray, width: int,
     order = per_block_order(pixel.astype(np.uint32), starts)
     pixel, time, polarity = pixel[order], t[order] % layout.block_us, (events["p"][order] > 0).astype(np.int64)
     step = np.diff(pixel, prepend=0)
-    first = np.zeros(len(t), dtype=bool)
-    first[starts[starts < len(t)]] = True
+    first = block_firsts(starts, len(t))
     step[first] = pixel[first]
     if layout.runs:
         repeat, near = run_links(step, first)
@@ -88,6 +87,13 @@ def encode_events(events: np.ndarray, ms_to_idx: np.ndarray, width: int,
         polarity[1:][near[1:]] ^= polarity[:-1][near[1:]]
     return {EVENT_PIXEL_STEP.name: (step * 2 + polarity).astype(EVENT_PIXEL_STEP.dtype),
             layout.time_stream.name: time.astype(layout.time_stream.dtype)}
+
+
+def block_firsts(block_starts: np.ndarray, total: int) -> np.ndarray:
+    """[total] bool: which of `total` events opens its block."""
+    first = np.zeros(total, dtype=bool)
+    first[block_starts[block_starts < total]] = True
+    return first
 
 
 def run_links(step: np.ndarray, first: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -128,9 +134,7 @@ def decode_blocks(step: np.ndarray, times: np.ndarray, first_block: int, block_s
     before = np.where(block_starts > 0, sums[np.maximum(block_starts - 1, 0)], 0).astype(np.uint32)
     polarity = step & 1
     if layout.runs:
-        first = np.zeros(total, dtype=bool)
-        first[block_starts[block_starts < total]] = True
-        repeat, near = run_links(step >> 1, first)
+        repeat, near = run_links(step >> 1, block_firsts(block_starts, total))
         times = segmented_sum(times.astype(np.uint32), repeat)  # a block's times are < 2**16
         polarity = segmented_sum(polarity.astype(np.uint8), near) & 1  # the parity survives the wrap
     order = per_block_order(times.astype(np.uint16), block_starts)  # radix sorts; events stay in their block
@@ -159,7 +163,7 @@ class BlockEvents:
         self.block_starts = self.ms_to_idx[::layout.block_ms]
         self.width = int(group.attrs[EVENTS_WIDTH_ATTR])
         self.total = self.step.shape[0]
-        self._located: tuple[int, np.ndarray] = (0, np.empty(0, dtype=EVENT_DTYPE))  # (first index, events)
+        self._located: tuple[int, int, np.ndarray] = (-1, 0, np.empty(0, dtype=EVENT_DTYPE))  # block, first index, events
 
     def block_start(self, block: int) -> int:
         """Index of the first event of block `block` (the total past the last block)."""
@@ -172,10 +176,11 @@ class BlockEvents:
         if time_us < 0:
             return 0
         block = int(time_us) // self.layout.block_us
-        low = self.block_start(block)
-        if self._located[0] != low or len(self._located[1]) != self.block_start(block + 1) - low:
-            self._located = (low, self._decode(low, self.block_start(block + 1)))
-        return low + int(np.searchsorted(self._located[1]["t"], int(time_us), side=side))
+        if self._located[0] != block:
+            low = self.block_start(block)
+            self._located = (block, low, self._decode(low, self.block_start(block + 1)))
+        _, low, events = self._located
+        return low + int(np.searchsorted(events["t"], int(time_us), side=side))
 
     def read(self, start: int, stop: int) -> np.ndarray:
         """Events [start, stop) in time order: the blocks that cover them are read and decoded whole (or
@@ -183,7 +188,7 @@ class BlockEvents:
         start, stop = max(start, 0), min(stop, self.total)
         if stop <= start:
             return np.empty(0, dtype=EVENT_DTYPE)
-        low, located = self._located
+        _, low, located = self._located
         if low <= start and stop <= low + len(located):
             return located[start - low:stop - low].copy()  # a caller's changes do not reach the block
         return self._decode(start, stop)

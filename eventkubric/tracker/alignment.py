@@ -12,8 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import torch
-import torch.nn.functional as F
-
+from eventkubric.tracker.encoder import feature_pyramid
 from eventkubric.tracker.feature_sampling import neighbourhood_offsets, sample_features
 
 ITERATIONS = 3  # Gauss-Newton steps per level
@@ -41,13 +40,9 @@ def input_pyramid(representations: torch.Tensor, levels: int) -> list[torch.Tens
     2x2 means. Lucas-Kanade on this image tracks held-out 64x64 samples better than a trained tracker."""
     image = representations[:, :, :INPUT_CHANNELS].sum(2, keepdim=True)
     scale = torch.quantile(image.abs().flatten(1), 0.99, dim=1).clamp_min(1e-6)
-    level = image / scale.view(-1, 1, 1, 1, 1)
-    out = [level]
-    for _ in range(levels - 1):
-        b, t = level.shape[:2]
-        level = F.avg_pool2d(level.flatten(0, 1), 2).unflatten(0, (b, t))
-        out.append(level)
-    return out
+    b, t = image.shape[:2]
+    return [level.unflatten(0, (b, t))
+            for level in feature_pyramid((image / scale.view(-1, 1, 1, 1, 1)).flatten(0, 1), levels)]
 
 
 def patches(fmap: torch.Tensor, xy: torch.Tensor, cell: float, radius: int) -> torch.Tensor:

@@ -42,6 +42,7 @@ def test_names_paths_and_overrides(tmp_path):
     (["model.trajectory_degree=12"], "model.trajectory_degree"),  # a path with as many terms as steps
     (["model.trajectory_degree=-1"], "model.trajectory_degree"),
     (["model.chain=peak"], "model.chain"),
+    (["model.align_on=frames"], "model.align_on"),
 ])
 def test_bad_values_are_rejected_with_the_key(overrides, message):
     with pytest.raises(ConfigError, match=message):
